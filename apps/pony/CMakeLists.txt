@@ -1,0 +1,12 @@
+# The `pony` CLI. Subcommands are thin: parse, call the library, report.
+# gradcheck runs in double precision, so its command lives in a double-precision library.
+add_library(pony_cli_gradcheck STATIC gradcheck_command.cpp)
+target_link_libraries(pony_cli_gradcheck PUBLIC pony_autodiff_cases nlohmann_json::nlohmann_json)
+
+add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp)
+target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}")
+target_link_libraries(pony PRIVATE ${PONY_FLOAT_LIBS} pony_cli_gradcheck OpenCL::OpenCL nlohmann_json::nlohmann_json)
+if(PONY_NATIVE)
+  target_compile_options(pony PRIVATE -march=native)
+endif()
+install(TARGETS pony RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

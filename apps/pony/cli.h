@@ -1,0 +1,33 @@
+// cli.h: the pony CLI's subcommand table and a small argument parser shared by subcommands.
+// Subcommands return the process exit status: 0 ok, 1 internal failure, 2 bad input.
+#pragma once
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace pony::cli {
+
+// Parsed "--key value", "--flag" and positional arguments. Unknown flags are errors.
+class Args {
+ public:
+  // `flags` are options without a value, `options` take one value.
+  Args(const std::vector<std::string>& argv, const std::vector<std::string>& flags,
+       const std::vector<std::string>& options, const std::string& command);
+  bool has(const std::string& name) const { return flag_.count(name) || value_.count(name); }
+  std::optional<std::string> get(const std::string& name) const;
+  int get_int(const std::string& name, int fallback) const;
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  std::map<std::string, bool> flag_;
+  std::map<std::string, std::string> value_;
+  std::vector<std::string> positional_;
+  std::string command_;
+};
+
+int info_main(const std::vector<std::string>& args);
+int bench_main(const std::vector<std::string>& args);
+int gradcheck_main(const std::vector<std::string>& args);  // in gradcheck_command.cpp (double precision)
+
+}  // namespace pony::cli

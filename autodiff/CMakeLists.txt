@@ -1,0 +1,12 @@
+pony_add_library(autodiff
+  SOURCES arena.cpp tensor.cpp tape.cpp thread_pool.cpp gemm.cpp broadcast.cpp gradcheck.cpp
+          ops_elementwise.cpp
+  PUBLIC_LIBS Threads::Threads
+  PRIVATE_LIBS Eigen3::Eigen)
+
+# Gradient-check cases of the autodiff ops: double precision only.
+add_library(pony_autodiff_cases STATIC cases/case_helpers.cpp cases/all_cases.cpp cases/elementwise_cases.cpp)
+target_link_libraries(pony_autodiff_cases PUBLIC pony_autodiff_f64)
+if(PONY_NATIVE)
+  target_compile_options(pony_autodiff_cases PRIVATE -march=native)
+endif()

@@ -1,0 +1,70 @@
+// broadcast.h: NumPy-style broadcasting of two shapes (trailing dims aligned, size-1 dims stretch).
+//
+// BroadcastPlan gives, for every element of the output, the offsets into both operands; it has
+// fast paths for the common layouts (same shape, scalar operand, operand that is a suffix of the
+// output like a bias) and an odometer walk for the rest.
+#pragma once
+#include <cstdint>
+
+#include "autodiff/shape.h"
+
+namespace pony {
+
+Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op);
+
+struct BroadcastPlan {
+  enum Kind { kSame, kScalarA, kScalarB, kSuffixA, kSuffixB, kGeneral };
+  Kind kind = kGeneral;
+  Shape out;
+  int64_t n = 0, na = 0, nb = 0;
+  int64_t stride_a[Shape::kMaxDims] = {}, stride_b[Shape::kMaxDims] = {};  // 0 on broadcast dims
+
+  BroadcastPlan(const Shape& a, const Shape& b, const char* op);
+
+  // Offsets into a and b of output element i (O(ndim); for_each is the fast walk).
+  int64_t offset_a(int64_t i) const { return offset(i, stride_a); }
+  int64_t offset_b(int64_t i) const { return offset(i, stride_b); }
+  int64_t offset(int64_t i, const int64_t* stride) const {
+    int64_t o = 0;
+    for (int d = out.ndim - 1; d >= 0; --d) {
+      o += (i % out.dims[d]) * stride[d];
+      i /= out.dims[d];
+    }
+    return o;
+  }
+
+  // Calls f(i, ia, ib) for output elements [begin, end) in order.
+  template <class F>
+  void for_each(int64_t begin, int64_t end, F&& f) const {
+    switch (kind) {
+      case kSame: for (int64_t i = begin; i < end; ++i) f(i, i, i); return;
+      case kScalarA: for (int64_t i = begin; i < end; ++i) f(i, int64_t(0), i); return;
+      case kScalarB: for (int64_t i = begin; i < end; ++i) f(i, i, int64_t(0)); return;
+      case kSuffixA: for (int64_t i = begin; i < end; ++i) f(i, i % na, i); return;
+      case kSuffixB: for (int64_t i = begin; i < end; ++i) f(i, i, i % nb); return;
+      case kGeneral: break;
+    }
+    const int nd = out.ndim;
+    int64_t idx[Shape::kMaxDims] = {};
+    int64_t rem = begin, ia = 0, ib = 0;
+    for (int d = nd - 1; d >= 0; --d) {
+      idx[d] = rem % out.dims[d];
+      rem /= out.dims[d];
+      ia += idx[d] * stride_a[d];
+      ib += idx[d] * stride_b[d];
+    }
+    for (int64_t i = begin; i < end; ++i) {
+      f(i, ia, ib);
+      for (int d = nd - 1; d >= 0; --d) {
+        ia += stride_a[d];
+        ib += stride_b[d];
+        if (++idx[d] < out.dims[d]) break;
+        ia -= stride_a[d] * out.dims[d];
+        ib -= stride_b[d] * out.dims[d];
+        idx[d] = 0;
+      }
+    }
+  }
+};
+
+}  // namespace pony

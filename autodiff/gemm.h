@@ -1,0 +1,22 @@
+// gemm.h: dense matrix products on the library's thread pool.
+//
+// C[M,N] = alpha * op(A) * op(B) + beta * C, all row-major with leading dimensions (row strides)
+// lda, ldb, ldc. op(A) is A[M,K] or, with trans_a, the transpose of A stored as [K,M]; likewise B.
+// The kernel is Eigen's single-threaded GEMM (compiled with -march=native); the product is split
+// into row or column blocks across the pool, so the whole library uses one pool. Each block writes
+// its own part of C, so results do not depend on timing.
+#pragma once
+#include <cstdint>
+
+#include "autodiff/scalar.h"
+
+PONY_NS_BEGIN
+
+void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A, int64_t lda,
+          const real* B, int64_t ldb, real beta, real* C, int64_t ldc);
+
+// Single-threaded variant (for callers that parallelise at a coarser level).
+void gemm_serial(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A,
+                 int64_t lda, const real* B, int64_t ldb, real beta, real* C, int64_t ldc);
+
+PONY_NS_END

@@ -1,0 +1,16 @@
+// ops_linalg.h: matrix products on the fast GEMM (gemm.h).
+//
+// matmul(a, b): a [..., M, K] x b [..., K, N] -> [..., M, N]. 2-D x 2-D is a plain product; with
+// batch dims, both batch prefixes broadcast (a [B, M, K] x b [K, N] shares b across the batch).
+// trans_a / trans_b read the last two dims of an operand transposed (no copy).
+// linear(x, w, b): x [..., in] w [out, in] (PyTorch layout) b [out] or empty -> [..., out].
+#pragma once
+#include "autodiff/tape.h"
+
+PONY_NS_BEGIN
+
+Var matmul(Var a, Var b, bool trans_a = false, bool trans_b = false);
+Var linear(Var x, Var w);
+Var linear(Var x, Var w, Var b);
+
+PONY_NS_END

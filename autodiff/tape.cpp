@@ -1,0 +1,139 @@
+// tape.cpp: recording and the reverse sweep; see tape.h.
+#include "autodiff/tape.h"
+
+#include <algorithm>
+#include <cstring>
+
+PONY_NS_BEGIN
+
+namespace {
+thread_local bool g_grad_enabled = true;
+}
+
+bool Tape::grad_enabled() { return g_grad_enabled; }
+void Tape::set_grad_enabled(bool on) { g_grad_enabled = on; }
+
+real Var::item() const {
+  PONY_CHECK(numel() == 1, "Var::item: ", node().op, " has shape ", shape().str(), ", expected one element");
+  return data()[0];
+}
+
+Tensor Var::value() const { return Tensor(shape(), std::span<const real>(data(), static_cast<size_t>(numel()))); }
+
+Tensor Var::grad_tensor() const {
+  if (!grad()) return Tensor(shape());
+  return Tensor(shape(), std::span<const real>(grad(), static_cast<size_t>(numel())));
+}
+
+Tape::Tape(size_t arena_chunk_bytes) : arena_(arena_chunk_bytes) {
+  nodes_.reserve(1024);
+  input_ids_.reserve(2048);
+}
+
+Var Tape::push_leaf(const char* op, const Shape& shape, bool requires_grad) {
+  Node n;
+  n.shape = shape;
+  n.op = op;
+  n.value = alloc(shape.numel());
+  n.requires_grad = requires_grad;
+  n.in_begin = static_cast<int32_t>(input_ids_.size());
+  nodes_.push_back(n);
+  return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
+}
+
+Var Tape::constant(const Shape& shape, const real* data) {
+  Var v = push_leaf("constant", shape, false);
+  std::memcpy(v.data(), data, sizeof(real) * static_cast<size_t>(shape.numel()));
+  return v;
+}
+
+Var Tape::constant(const Tensor& t) { return constant(t.shape(), t.data()); }
+
+Var Tape::scalar(real x) { return constant(Shape{}, &x); }
+
+Var Tape::input(const Tensor& t, bool requires_grad) {
+  Var v = push_leaf("input", t.shape(), requires_grad && grad_enabled());
+  std::memcpy(v.data(), t.data(), sizeof(real) * static_cast<size_t>(t.numel()));
+  return v;
+}
+
+Var Tape::param(const Shape& shape, const real* value, real* grad) {
+  Node n;
+  n.shape = shape;
+  n.op = "param";
+  // The value is read in place: ops never write their inputs.
+  n.value = const_cast<real*>(value);
+  n.requires_grad = grad_enabled() && grad != nullptr;
+  n.grad = n.requires_grad ? grad : nullptr;
+  n.external_grad = n.requires_grad;
+  n.in_begin = static_cast<int32_t>(input_ids_.size());
+  nodes_.push_back(n);
+  return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
+}
+
+Var Tape::param(const Tensor& value, Tensor& grad) {
+  PONY_CHECK(value.numel() == grad.numel(), "Tape::param: value ", value.shape().str(), " and grad ",
+             grad.shape().str(), " differ in size");
+  return param(value.shape(), value.data(), grad.data());
+}
+
+Var Tape::record(const char* op, const Shape& shape, std::initializer_list<Var> inputs, BackwardFn backward) {
+  return record(op, shape, std::span<const Var>(inputs.begin(), inputs.size()), backward);
+}
+
+Var Tape::record(const char* op, const Shape& shape, std::span<const Var> inputs, BackwardFn backward) {
+  Node n;
+  n.shape = shape;
+  n.op = op;
+  n.in_begin = static_cast<int32_t>(input_ids_.size());
+  n.in_count = static_cast<int32_t>(inputs.size());
+  bool needs = false;
+  for (const Var& in : inputs) {
+    PONY_CHECK(in.tape == this, op, ": input from another tape (or an empty Var)");
+    input_ids_.push_back(in.id);
+    needs = needs || nodes_[static_cast<size_t>(in.id)].requires_grad;
+  }
+  n.requires_grad = needs && grad_enabled() && backward != nullptr;
+  n.backward = n.requires_grad ? backward : nullptr;
+  n.value = alloc(shape.numel());
+  nodes_.push_back(n);
+  return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
+}
+
+real* Tape::grad_of(int32_t id) {
+  Node& n = nodes_[static_cast<size_t>(id)];
+  if (!n.requires_grad) return nullptr;
+  if (!n.grad) {
+    n.grad = alloc(n.numel());
+    std::memset(n.grad, 0, sizeof(real) * static_cast<size_t>(n.numel()));
+  }
+  return n.grad;
+}
+
+void Tape::backward(Var out) {
+  PONY_CHECK(out.numel() == 1, "Tape::backward: output ", out.node().op, " has shape ", out.shape().str(),
+             "; pass a seed gradient for non-scalar outputs");
+  real one = 1;
+  backward(out, &one);
+}
+
+void Tape::backward(Var out, const real* seed) {
+  PONY_CHECK(out.tape == this, "Tape::backward: variable from another tape");
+  real* g = grad_of(out.id);
+  if (!g) return;  // nothing on the way to `out` needs a gradient
+  const int64_t n = out.numel();
+  for (int64_t i = 0; i < n; ++i) g[i] += seed[i];
+  // Reverse topological order is reverse recording order: a plain loop, no recursion.
+  for (int32_t i = out.id; i >= 0; --i) {
+    const Node& nd = nodes_[static_cast<size_t>(i)];
+    if (nd.backward && nd.grad) nd.backward(*this, nd);
+  }
+}
+
+void Tape::clear() {
+  nodes_.clear();
+  input_ids_.clear();
+  arena_.reset();
+}
+
+PONY_NS_END

@@ -1,0 +1,152 @@
+// tape.h: the tape that records tensor operations and differentiates them in reverse.
+//
+// A Tape is a linear list of Nodes. Each op appends one node holding its output value (in the
+// tape's arena), the ids of its inputs, a function pointer for its backward and a small block of
+// POD attributes. backward() sweeps the list from the end with a plain loop: no recursion, so a
+// forward pass of 10^6 ops is fine. Gradients are allocated lazily (zeroed) the first time
+// something flows into a node and accumulate, so a value used twice gets both contributions.
+//
+// Parameters live outside the tape: tape.param(value, grad) records a leaf that reads the
+// parameter's storage and accumulates into its gradient buffer. clear() drops all nodes and
+// recycles the arena; a step that repeats the previous one allocates nothing on the heap.
+//
+// Writing an op (see ops_elementwise.cpp for the pattern):
+//   Var out = tape.record("name", out_shape, {a, b}, &backward_fn);   // allocates out.value
+//   ... compute out.data() from a.data(), b.data() ...
+//   tape.attrs<MyAttrs>(out) = {...};   // optional, POD, at most Node::kAttrBytes
+// and backward_fn(Tape& t, const Node& n) reads n.grad and adds into t.grad_of(input id), which
+// returns nullptr for inputs that do not need a gradient.
+#pragma once
+#include <cstdint>
+#include <cstring>
+#include <initializer_list>
+#include <span>
+#include <type_traits>
+#include <vector>
+
+#include "autodiff/arena.h"
+#include "autodiff/scalar.h"
+#include "autodiff/shape.h"
+#include "autodiff/tensor.h"
+
+PONY_NS_BEGIN
+
+class Tape;
+struct Node;
+using BackwardFn = void (*)(Tape& tape, const Node& node);
+
+struct Node {
+  static constexpr int kAttrBytes = 48;
+  Shape shape;
+  real* value = nullptr;
+  real* grad = nullptr;              // null until a gradient reaches this node
+  BackwardFn backward = nullptr;     // null for leaves and for nodes that need no gradient
+  const char* op = "";               // static string, for errors and debugging
+  int32_t in_begin = 0;              // inputs are tape.input_ids_[in_begin, in_begin + in_count)
+  int32_t in_count = 0;
+  bool requires_grad = false;
+  bool external_grad = false;        // grad points into a parameter's buffer
+  alignas(16) unsigned char attrs[kAttrBytes];
+  int64_t numel() const { return shape.numel(); }
+};
+
+// A handle to a node on a tape. Cheap to copy; valid until the tape is cleared.
+struct Var {
+  Tape* tape = nullptr;
+  int32_t id = -1;
+
+  bool valid() const { return tape != nullptr && id >= 0; }
+  const Node& node() const;
+  const Shape& shape() const { return node().shape; }
+  int64_t numel() const { return node().numel(); }
+  int ndim() const { return node().shape.ndim; }
+  real* data() const { return node().value; }
+  // The gradient after backward(); null when no gradient reached this node.
+  const real* grad() const { return node().grad; }
+  bool requires_grad() const { return node().requires_grad; }
+  real item() const;
+  Tensor value() const;        // copy of the value
+  Tensor grad_tensor() const;  // copy of the gradient (zeros if none reached it)
+};
+
+class Tape {
+ public:
+  explicit Tape(size_t arena_chunk_bytes = size_t(1) << 22);
+  Tape(const Tape&) = delete;
+  Tape& operator=(const Tape&) = delete;
+
+  // Leaves.
+  Var constant(const Tensor& t);                              // copied; no gradient
+  Var constant(const Shape& shape, const real* data);         // copied; no gradient
+  Var scalar(real v);                                         // 0-dim constant
+  Var input(const Tensor& t, bool requires_grad = true);      // copied; gradient kept on the tape
+  // A parameter: reads `value` in place and accumulates its gradient into `grad` (same numel).
+  Var param(const Shape& shape, const real* value, real* grad);
+  Var param(const Tensor& value, Tensor& grad);
+
+  // For op implementations: appends a node with an uninitialised output of `shape`.
+  // The node needs a gradient if grad mode is on and any input needs one; otherwise `backward`
+  // is dropped and nothing is saved for it.
+  Var record(const char* op, const Shape& shape, std::initializer_list<Var> inputs, BackwardFn backward);
+  Var record(const char* op, const Shape& shape, std::span<const Var> inputs, BackwardFn backward);
+
+  template <class A>
+  A& attrs(Var v) {
+    static_assert(std::is_trivially_copyable_v<A> && sizeof(A) <= Node::kAttrBytes, "attrs too large or not POD");
+    return *reinterpret_cast<A*>(nodes_[static_cast<size_t>(v.id)].attrs);
+  }
+  template <class A>
+  static const A& attrs(const Node& n) {
+    return *reinterpret_cast<const A*>(n.attrs);
+  }
+
+  // Scratch memory on the arena (uninitialised), alive until clear(): saved tensors, workspaces.
+  real* alloc(int64_t n) { return arena_.allocate_array<real>(n); }
+  template <class T>
+  T* alloc_as(int64_t n) { return arena_.allocate_array<T>(n); }
+
+  const Node& node(int32_t id) const { return nodes_[static_cast<size_t>(id)]; }
+  int32_t input_id(const Node& n, int k) const { return input_ids_[static_cast<size_t>(n.in_begin + k)]; }
+  const Node& input(const Node& n, int k) const { return node(input_id(n, k)); }
+  // The gradient buffer of node `id`, zero-initialised on first use; nullptr when `id` needs none.
+  real* grad_of(int32_t id);
+  real* input_grad(const Node& n, int k) { return grad_of(input_id(n, k)); }
+
+  // Reverse sweep from `out` with seed gradient 1 (out must have one element) or `seed`.
+  void backward(Var out);
+  void backward(Var out, const real* seed);
+
+  // Drops every node and recycles the arena; parameters' gradients are untouched.
+  void clear();
+  size_t size() const { return nodes_.size(); }
+  const Arena& arena() const { return arena_; }
+
+  // Grad mode is per thread; see NoGradGuard.
+  static bool grad_enabled();
+  static void set_grad_enabled(bool on);
+
+ private:
+  Var push_leaf(const char* op, const Shape& shape, bool requires_grad);
+  std::vector<Node> nodes_;
+  std::vector<int32_t> input_ids_;
+  Arena arena_;
+};
+
+// Inside this scope ops record values but no backward (inference).
+class NoGradGuard {
+ public:
+  NoGradGuard() : prev_(Tape::grad_enabled()) { Tape::set_grad_enabled(false); }
+  ~NoGradGuard() { Tape::set_grad_enabled(prev_); }
+  NoGradGuard(const NoGradGuard&) = delete;
+  NoGradGuard& operator=(const NoGradGuard&) = delete;
+
+ private:
+  bool prev_;
+};
+
+inline const Node& Var::node() const {
+  PONY_CHECK(valid(), "Var: use of an empty variable");
+  return tape->node(id);
+}
+
+PONY_NS_END

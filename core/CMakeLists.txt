@@ -1,0 +1,1 @@
+# core: filled by later issues.

@@ -1,0 +1,1 @@
+# render: filled by later issues.

@@ -1,0 +1,1 @@
+# tests: one folder per module
