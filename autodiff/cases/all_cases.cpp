@@ -5,6 +5,12 @@ PONY_NS_BEGIN
 
 void register_autodiff_cases(GradcheckRegistry& r) {
   register_elementwise_cases(r);
+  register_reduce_cases(r);
+  register_loss_cases(r);
+  register_linalg_cases(r);
+  register_shape_cases(r);
+  register_nnops_cases(r);
+  register_geometry_cases(r);
 }
 
 PONY_NS_END

@@ -1,0 +1,8 @@
+// geometry_cases.cpp: gradient checks of the geometry ops (to be written).
+#include "autodiff/cases/cases.h"
+
+PONY_NS_BEGIN
+
+void register_geometry_cases(GradcheckRegistry& r) { (void)r; }
+
+PONY_NS_END

@@ -1,0 +1,8 @@
+// linalg_cases.cpp: gradient checks of the linalg ops (to be written).
+#include "autodiff/cases/cases.h"
+
+PONY_NS_BEGIN
+
+void register_linalg_cases(GradcheckRegistry& r) { (void)r; }
+
+PONY_NS_END

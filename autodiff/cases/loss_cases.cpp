@@ -1,0 +1,8 @@
+// loss_cases.cpp: gradient checks of the loss ops (to be written).
+#include "autodiff/cases/cases.h"
+
+PONY_NS_BEGIN
+
+void register_loss_cases(GradcheckRegistry& r) { (void)r; }
+
+PONY_NS_END

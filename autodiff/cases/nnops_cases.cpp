@@ -1,0 +1,8 @@
+// nnops_cases.cpp: gradient checks of the nnops ops (to be written).
+#include "autodiff/cases/cases.h"
+
+PONY_NS_BEGIN
+
+void register_nnops_cases(GradcheckRegistry& r) { (void)r; }
+
+PONY_NS_END

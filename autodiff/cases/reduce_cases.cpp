@@ -1,0 +1,8 @@
+// reduce_cases.cpp: gradient checks of the reduce ops (to be written).
+#include "autodiff/cases/cases.h"
+
+PONY_NS_BEGIN
+
+void register_reduce_cases(GradcheckRegistry& r) { (void)r; }
+
+PONY_NS_END
