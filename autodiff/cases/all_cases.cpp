@@ -11,6 +11,7 @@ void register_autodiff_cases(GradcheckRegistry& r) {
   register_shape_cases(r);
   register_nnops_cases(r);
   register_geometry_cases(r);
+  register_dual_cases(r);
 }
 
 PONY_NS_END

@@ -15,6 +15,7 @@ void register_shape_cases(GradcheckRegistry& r);
 void register_nnops_cases(GradcheckRegistry& r);
 void register_loss_cases(GradcheckRegistry& r);
 void register_geometry_cases(GradcheckRegistry& r);
+void register_dual_cases(GradcheckRegistry& r);
 void register_autodiff_cases(GradcheckRegistry& r);  // all of the above
 
 // Helpers for writing cases: random inputs from a seed derived from the case name.
