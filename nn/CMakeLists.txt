@@ -1,1 +1,6 @@
-# nn: filled by later issues.
+pony_add_library(nn
+  SOURCES params.cpp optim.cpp safetensors.cpp checkpoint.cpp
+  DEPS autodiff
+  PUBLIC_LIBS nlohmann_json::nlohmann_json)
+# Lets the optimizer's sqrt vectorise; results are unchanged (sqrt stays correctly rounded).
+set_source_files_properties(optim.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
