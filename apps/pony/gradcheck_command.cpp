@@ -5,6 +5,7 @@
 #include <string>
 
 #include "autodiff/cases/cases.h"
+#include "render/cases/cases.h"
 #include "cli.h"
 
 namespace pony::cli {
@@ -24,6 +25,7 @@ int gradcheck_main(const std::vector<std::string>& argv) {
   const std::string filter = args.get("filter").value_or("");
   GradcheckRegistry reg;
   register_autodiff_cases(reg);
+  register_render_cases(reg);
 
   const bool json = args.has("json");
   int total = 0, failed = 0;
