@@ -33,3 +33,6 @@ target_link_libraries(pony_render_cases PUBLIC pony_render_f64 pony_autodiff_cas
 if(PONY_NATIVE)
   target_compile_options(pony_render_cases PRIVATE -march=native)
 endif()
+
+# The geometry half's gradient-check cases (needs pony_render_f64, defined above).
+include(${CMAKE_CURRENT_SOURCE_DIR}/geometry_cases.cmake)

@@ -6,6 +6,7 @@
 
 #include "autodiff/cases/cases.h"
 #include "render/cases/cases.h"
+#include "render/cases/geometry_cases.h"
 #include "cli.h"
 
 namespace pony::cli {
@@ -26,6 +27,7 @@ int gradcheck_main(const std::vector<std::string>& argv) {
   GradcheckRegistry reg;
   register_autodiff_cases(reg);
   register_render_cases(reg);
+  register_render_geometry_cases(reg);
 
   const bool json = args.has("json");
   int total = 0, failed = 0;
