@@ -1,18 +1,11 @@
 # tests/render_geometry: unit tests of the geometry half of render/ (tet grid, DMTet, normals,
-# skeleton, skinning, exporters) and the driver of its gradient-check cases.
+# skeleton, skinning, exporters). Its gradient-check cases run in the `gradcheck` test.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)  # Eigen for plain reference computations, ceres/jet.h (header only)
 
 pony_add_gtest(test_render_geometry SOURCES test_tetgrid.cpp test_dmtet.cpp test_skeleton.cpp test_skinning.cpp
   test_export.cpp test_sdf_field.cpp
   LIBS pony_render_f64 Eigen3::Eigen TinyGLTF::TinyGLTF)
 
-if(NOT TARGET pony_render_geometry_cases)  # render/CMakeLists.txt may not include it (yet)
-  include(${PROJECT_SOURCE_DIR}/render/geometry_cases.cmake)
-endif()
-add_executable(gradcheck_render_geometry gradcheck_render_geometry.cpp)
-target_link_libraries(gradcheck_render_geometry PRIVATE pony_render_geometry_cases)
-add_test(NAME render_geometry_gradcheck COMMAND gradcheck_render_geometry)
-set_tests_properties(render_geometry_gradcheck PROPERTIES ENVIRONMENT "${PONY_TEST_ENV}" TIMEOUT 600)
 
 # Stand-alone runner of the dmtet_64 / dmtet_128 benchmark bodies (not a test).
 add_executable(bench_dmtet bench_dmtet_main.cpp)
