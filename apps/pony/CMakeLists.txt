@@ -2,7 +2,7 @@
 # gradcheck runs in double precision, so its command lives in a double-precision library.
 add_library(pony_cli_gradcheck STATIC gradcheck_command.cpp)
 target_link_libraries(pony_cli_gradcheck PUBLIC pony_autodiff_cases pony_render_cases pony_render_geometry_cases
-  nlohmann_json::nlohmann_json)
+  pony_nn_cases nlohmann_json::nlohmann_json)
 
 add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp)
 target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}")

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "autodiff/cases/cases.h"
+#include "nn/cases/layer_cases.h"
 #include "render/cases/cases.h"
 #include "render/cases/geometry_cases.h"
 #include "cli.h"
@@ -26,6 +27,7 @@ int gradcheck_main(const std::vector<std::string>& argv) {
   const std::string filter = args.get("filter").value_or("");
   GradcheckRegistry reg;
   register_autodiff_cases(reg);
+  register_nn_cases(reg);
   register_render_cases(reg);
   register_render_geometry_cases(reg);
 
