@@ -2,9 +2,9 @@
 //
 // C[M,N] = alpha * op(A) * op(B) + beta * C, all row-major with leading dimensions (row strides)
 // lda, ldb, ldc. op(A) is A[M,K] or, with trans_a, the transpose of A stored as [K,M]; likewise B.
-// The kernel is Eigen's single-threaded GEMM (compiled with -march=native); the product is split
-// into row or column blocks across the pool, so the whole library uses one pool. Each block writes
-// its own part of C, so results do not depend on timing.
+// In float on AVX-512 machines the kernel is our own (gemm.cpp); in double, or without AVX-512,
+// it is Eigen's single-threaded GEMM. Either way the product is split into blocks of C across the
+// library's one pool, each block written by one thread, so results do not depend on timing.
 #pragma once
 #include <cstdint>
 

@@ -2,10 +2,14 @@
 //
 // Sized from PONY_THREADS, or the machine's hardware concurrency. parallel_for splits [begin, end)
 // into at most size() contiguous chunks of at least `grain` items; when the range is a single
-// chunk it runs inline on the caller, so small ops pay nothing. The caller thread takes a chunk
-// itself. Chunks are deterministic functions of (begin, end, grain, size()), so a computation
-// whose chunks write disjoint outputs gives the same bits run to run.
+// chunk it runs inline on the caller, so small ops pay nothing. The caller thread runs chunks
+// itself, and any chunk no worker has taken yet. Chunks are deterministic functions of (begin,
+// end, grain, size()) (which thread runs one is not), so a computation whose chunks write
+// disjoint outputs gives the same bits run to run.
+// Idle workers spin briefly (PONY_SPIN_US, default 200 us) before they sleep, so the ops of a
+// training step, which dispatch back to back, pay about a microsecond per parallel_for.
 #pragma once
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
@@ -49,14 +53,25 @@ class ThreadPool {
   void run(int64_t begin, int64_t end, int64_t chunks, Trampoline fn, void* ctx);
   void worker_loop(int index);
   void run_chunk(int64_t c);
+  bool claim(int64_t* chunk);
+  void run_claimed();
 
   std::vector<std::thread> workers_;
+  // Dispatch is lock-free on the hot path. The caller publishes a job in work_ =
+  // (sequence << 32) | (chunks << 16) | next_chunk; every participant, the caller included,
+  // claims chunk indices from it by compare-and-swap until none is left, so a worker that is
+  // asleep or descheduled delays nobody: the caller runs the chunks itself. pending_ counts
+  // chunks not yet finished. Waking a sleeping thread costs tens of microseconds on a VM, so
+  // idle workers spin for spin_ns_ before they sleep on the condition variables below.
+  alignas(64) std::atomic<uint64_t> work_{0};
+  alignas(64) std::atomic<int> pending_{0};
+  std::atomic<int> sleepers_{0};          // workers blocked in wake_
+  std::atomic<bool> caller_sleeping_{false};
+  std::atomic<bool> stop_{false};
   std::mutex mu_;
   std::condition_variable wake_, done_;
-  uint64_t generation_ = 0;
-  int pending_ = 0;
-  bool stop_ = false;
-  // The job being run.
+  int64_t spin_ns_ = 0;
+  // The job being run; written before work_ is published, read after a successful claim.
   Trampoline fn_ = nullptr;
   void* ctx_ = nullptr;
   int64_t begin_ = 0, end_ = 0, chunks_ = 0;

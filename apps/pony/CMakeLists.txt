@@ -1,10 +1,14 @@
 # The `pony` CLI. Subcommands are thin: parse, call the library, report.
 # gradcheck runs in double precision, so its command lives in a double-precision library.
 add_library(pony_cli_gradcheck STATIC gradcheck_command.cpp)
-target_link_libraries(pony_cli_gradcheck PUBLIC pony_autodiff_cases pony_render_cases pony_render_geometry_cases
+# PRIVATE: PONY_DOUBLE must stay inside this library, not reach the float code of pony itself.
+target_link_libraries(pony_cli_gradcheck PRIVATE pony_autodiff_cases pony_render_cases pony_render_geometry_cases
   pony_nn_cases nlohmann_json::nlohmann_json)
 
-add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp)
+add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp
+  ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp
+  ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
+  ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp)
 target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pony PRIVATE ${PONY_FLOAT_LIBS} pony_cli_gradcheck OpenCL::OpenCL nlohmann_json::nlohmann_json)
 if(PONY_NATIVE)

@@ -1,0 +1,66 @@
+// bench_mlp.cpp: mlp_fwd_bwd, one training step's forward and backward of the MLP
+// 3 -> 256 -> ReLU -> 256 -> ReLU -> 4 on 4096 points with loss mean(out^2), in ms.
+// Parameters (PyTorch's Linear layout and initialisation) live outside the tape and are bound with
+// tape.param each run; the tape is cleared and reused, and gradients are zeroed, as in a step.
+// Peer: PyTorch in the same session (bench/peers/torch_bench.py), else its figure recorded on
+// this machine kind (10.1-10.7 ms on 2 threads, ANCHORS.md). Goal: at most 0.6 of PyTorch.
+//
+#include <cmath>
+
+#include "autodiff/ops_elementwise.h"
+#include "autodiff/ops_linalg.h"
+#include "autodiff/ops_reduce.h"
+#include "autodiff/tape.h"
+#include "bench/bench.h"
+
+namespace pony::bench {
+
+static_assert(sizeof(real) == sizeof(float), "benchmarks must build against the float library");
+
+Result bench_mlp_fwd_bwd(const Context& ctx) {
+  constexpr int64_t kPoints = 4096;
+  const int64_t widths[4] = {3, 256, 256, 4};
+  Rng rng(3);
+  Tensor w[3], b[3], gw[3], gb[3];
+  for (int l = 0; l < 3; ++l) {
+    const real bound = real(1) / std::sqrt(real(widths[l]));
+    w[l] = Tensor::uniform(Shape{widths[l + 1], widths[l]}, rng, -bound, bound);
+    b[l] = Tensor::uniform(Shape{widths[l + 1]}, rng, -bound, bound);
+    gw[l] = Tensor(w[l].shape());
+    gb[l] = Tensor(b[l].shape());
+  }
+  const Tensor x = Tensor::randn(Shape{kPoints, 3}, rng);
+  Tape tape;
+  real loss_value = 0;
+  const Timing t = time_runs(ctx.timing, [&] {
+    tape.clear();
+    for (int l = 0; l < 3; ++l) {
+      gw[l].fill(0);
+      gb[l].fill(0);
+    }
+    Var h = tape.constant(x);
+    for (int l = 0; l < 3; ++l) {
+      h = linear(h, tape.param(w[l], gw[l]), tape.param(b[l], gb[l]));
+      if (l < 2) h = relu(h);
+    }
+    const Var loss = mean(square(h));
+    tape.backward(loss);
+    loss_value = loss.item();
+  });
+  Result r;
+  r.name = "mlp_fwd_bwd";
+  r.unit = "ms";
+  r.better = "lower";
+  r.value = t.median_s * 1e3;
+  r.median_ms = r.value;
+  r.min_ms = t.min_s * 1e3;
+  r.reps = t.reps;
+  r.extra["loss"] = loss_value;
+  set_peer(r, ctx, "mlp_fwd_bwd", "pytorch 2.15 2 threads", 10.4);
+  if (r.peer_source == "recorded") r.note = "peer figure: midpoint of 10.1-10.7 ms (ANCHORS.md)";
+  r.goal = "<= 0.6 x peer";
+  r.goal_met = r.ratio() <= 0.6;
+  return r;
+}
+
+}  // namespace pony::bench
