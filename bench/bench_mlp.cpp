@@ -4,6 +4,8 @@
 // tape.param each run; the tape is cleared and reused, and gradients are zeroed, as in a step.
 // Peer: PyTorch in the same session (bench/peers/torch_bench.py), else its figure recorded on
 // this machine kind (10.1-10.7 ms on 2 threads, ANCHORS.md). Goal: at most 0.6 of PyTorch.
+// The figure is the library's MLP path: nn's fused linear + bias + ReLU nodes (linear_act). The
+// same step through the separate autodiff ops (linear, then relu) is reported as unfused_ms.
 //
 #include <cmath>
 
@@ -12,6 +14,7 @@
 #include "autodiff/ops_reduce.h"
 #include "autodiff/tape.h"
 #include "bench/bench.h"
+#include "nn/fused_linear.h"
 
 namespace pony::bench {
 
@@ -32,7 +35,7 @@ Result bench_mlp_fwd_bwd(const Context& ctx) {
   const Tensor x = Tensor::randn(Shape{kPoints, 3}, rng);
   Tape tape;
   real loss_value = 0;
-  const Timing t = time_runs(ctx.timing, [&] {
+  auto step = [&](bool fused) {
     tape.clear();
     for (int l = 0; l < 3; ++l) {
       gw[l].fill(0);
@@ -40,13 +43,21 @@ Result bench_mlp_fwd_bwd(const Context& ctx) {
     }
     Var h = tape.constant(x);
     for (int l = 0; l < 3; ++l) {
-      h = linear(h, tape.param(w[l], gw[l]), tape.param(b[l], gb[l]));
-      if (l < 2) h = relu(h);
+      const Var wl = tape.param(w[l], gw[l]), bl = tape.param(b[l], gb[l]);
+      const bool hidden = l < 2;
+      if (fused) {
+        h = linear_act(h, wl, bl, hidden ? Activation::kRelu : Activation::kNone);
+      } else {
+        h = linear(h, wl, bl);
+        if (hidden) h = relu(h);
+      }
     }
     const Var loss = mean(square(h));
     tape.backward(loss);
     loss_value = loss.item();
-  });
+  };
+  const Timing unfused = time_runs(ctx.timing, [&] { step(false); });
+  const Timing t = time_runs(ctx.timing, [&] { step(true); });
   Result r;
   r.name = "mlp_fwd_bwd";
   r.unit = "ms";
@@ -56,6 +67,7 @@ Result bench_mlp_fwd_bwd(const Context& ctx) {
   r.min_ms = t.min_s * 1e3;
   r.reps = t.reps;
   r.extra["loss"] = loss_value;
+  r.extra["unfused_ms"] = unfused.median_s * 1e3;
   set_peer(r, ctx, "mlp_fwd_bwd", "pytorch 2.15 2 threads", 10.4);
   if (r.peer_source == "recorded") r.note = "peer figure: midpoint of 10.1-10.7 ms (ANCHORS.md)";
   r.goal = "<= 0.6 x peer";
