@@ -12,21 +12,14 @@
 #include "nn/checkpoint.h"
 #include "nn/safetensors.h"
 #include "temp_dir.h"
+#include "error_of.h"
 
 namespace pony {
 namespace {
 
 using test::TempDir;
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 bool same_bits(std::span<const real> a, std::span<const real> b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size_bytes()) == 0;

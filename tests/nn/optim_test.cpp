@@ -7,19 +7,12 @@
 #include <string>
 
 #include "nn/optim.h"
+#include "error_of.h"
 
 namespace pony {
 namespace {
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 // A few ulps of `real` around x: the optimizer works in `real`, the closed forms in double.
 double tol(double x) { return 8 * std::numeric_limits<real>::epsilon() * std::max(1.0, std::abs(x)); }

@@ -6,20 +6,13 @@
 
 #include "autodiff/ops_elementwise.h"
 #include "nn/params.h"
+#include "error_of.h"
 
 namespace pony {
 namespace {
 
 // Runs `f` and returns the pony::Error message it throws ("" if none).
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 TEST(ParamStore, AddLookupAndRegistrationOrder) {
   ParamStore store;

@@ -15,21 +15,14 @@
 
 #include "nn/safetensors.h"
 #include "temp_dir.h"
+#include "error_of.h"
 
 namespace pony {
 namespace {
 
 using test::TempDir;
 
-template <class F>
-std::string error_of(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using test::error_of;
 
 // A file from a header text and data bytes; `n` overrides the stored header length.
 std::vector<uint8_t> make_file(const std::string& header, const std::vector<uint8_t>& data = {},
