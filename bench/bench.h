@@ -110,6 +110,8 @@ void set_peer(Result& r, const Context& ctx, const std::string& key, const std::
 Result bench_gemm_512(const Context& ctx);
 Result bench_transformer_fwd_bwd(const Context& ctx);
 Result bench_raster_fwd_bwd_256(const Context& ctx);
+Result bench_dmtet_64(const Context& ctx);
+Result bench_dmtet_128(const Context& ctx);
 Result bench_tape_overhead(const Context& ctx);
 Result bench_mlp_fwd_bwd(const Context& ctx);
 

@@ -14,6 +14,8 @@ const std::vector<Benchmark>& registry() {
        bench_transformer_fwd_bwd},
       {"raster_fwd_bwd_256", "10 views 256x256 of a 10k-face mesh, stage-1 render path fwd + bwd, ms per view",
        bench_raster_fwd_bwd_256},
+      {"dmtet_64", "reference SDF MLP on the 64 tet grid, DMTet extraction, normals, backward, ms", bench_dmtet_64},
+      {"dmtet_128", "the same on the 128 grid, ms", bench_dmtet_128},
   };
   return list;
 }

@@ -8,7 +8,8 @@ target_link_libraries(pony_cli_gradcheck PRIVATE pony_autodiff_cases pony_render
 add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp
   ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
-  ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp)
+  ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp
+  ${PROJECT_SOURCE_DIR}/bench/bench_dmtet.cpp)
 target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pony PRIVATE ${PONY_FLOAT_LIBS} pony_cli_gradcheck OpenCL::OpenCL nlohmann_json::nlohmann_json)
 if(PONY_NATIVE)

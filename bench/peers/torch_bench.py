@@ -29,7 +29,9 @@ import time
 import warnings
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ALL = ["gemm_512", "tape_overhead", "mlp_fwd_bwd", "transformer_fwd_bwd"]
+ALL = ["gemm_512", "tape_overhead", "mlp_fwd_bwd", "transformer_fwd_bwd", "dmtet_64", "dmtet_128"]
+# Grid vertex counts of pony's tet grids (render/tetgrid.h): (res/2 + 1)^3.
+DMTET_POINTS = {"dmtet_64": 33 ** 3, "dmtet_128": 65 ** 3}
 
 
 def emit(**kw):
@@ -87,6 +89,35 @@ def bench_transformer(torch, a, peer):
     med, best, reps = measure(step, a.min_time, a.min_reps, a.repeat)
     emit(name="transformer_fwd_bwd", value=med * 1e3, unit="ms", peer=peer, median_ms=med * 1e3, min_ms=best * 1e3,
          reps=reps)
+
+
+def bench_sdf_mlp(torch, a, peer, name):
+    # The reference SDF field on every grid vertex: mirrored input, 8-frequency harmonic embedding
+    # (w_k = 0.9*2*pi/7 * 2^k), Linear(51,256)+ReLU, 4 x [Linear(256,256,no bias)+ReLU],
+    # Linear(256,1,no bias), plus the ellipsoid prior; loss = mean(sdf^2); forward + backward.
+    import math
+    import torch.nn as nn
+    torch.manual_seed(0)
+    n = DMTET_POINTS[name]
+    p = (torch.rand(n, 3) - 0.5) * 7
+    freqs = 0.9 * 2 * math.pi / 7 * (2.0 ** torch.arange(8))
+    layers = [nn.Linear(51, 256), nn.ReLU()]
+    for _ in range(4):
+        layers += [nn.Linear(256, 256, bias=False), nn.ReLU()]
+    layers += [nn.Linear(256, 1, bias=False)]
+    mlp = nn.Sequential(*layers)
+
+    def step():
+        mlp.zero_grad(set_to_none=True)
+        q = torch.cat([p[:, :1].abs(), p[:, 1:]], 1)
+        xf = (q[:, :, None] * freqs).reshape(n, 24)
+        emb = torch.cat([q, xf.sin(), xf.cos()], 1)
+        prior = 1.05 - (q * torch.tensor([1.0, 1.0, 0.5])).norm(dim=1, keepdim=True)
+        (mlp(emb) + prior).pow(2).mean().backward()
+
+    med, best, reps = measure(step, a.min_time, 3, a.repeat)
+    emit(name=name, value=med * 1e3, unit="ms", peer=peer + " (SDF MLP only)", median_ms=med * 1e3,
+         min_ms=best * 1e3, reps=reps)
 
 
 def bench_tape(torch, a, peer):
@@ -192,6 +223,9 @@ def main():
         bench_mlp(torch, a, peer)
     if "transformer_fwd_bwd" in only:
         bench_transformer(torch, a, peer)
+    for name in ("dmtet_64", "dmtet_128"):
+        if name in only:
+            bench_sdf_mlp(torch, a, peer, name)
     return 0
 
 
