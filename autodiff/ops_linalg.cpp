@@ -154,22 +154,7 @@ void linear_backward(Tape& t, const Node& n) {
   if (n.in_count < 3) return;
   real* gbias = t.input_grad(n, 2);
   if (!gbias) return;
-  // Column sums over rows, in tiles of columns: each tile sums in row order (deterministic) into a
-  // local accumulator that stays in registers, and tiles are independent so they run in parallel.
-  constexpr int64_t kTile = 64;
-  const int64_t tiles = (O + kTile - 1) / kTile;
-  const int64_t grain = std::max<int64_t>(1, kRowGrain / std::max<int64_t>(R * kTile, 1));
-  ThreadPool::global().parallel_for(0, tiles, grain, [&](int64_t b, int64_t e) {
-    for (int64_t tile = b; tile < e; ++tile) {
-      const int64_t c0 = tile * kTile, w = std::min(kTile, O - c0);
-      real acc[kTile] = {};
-      for (int64_t r = 0; r < R; ++r) {
-        const real* g = G + r * O + c0;
-        for (int64_t c = 0; c < w; ++c) acc[c] += g[c];
-      }
-      for (int64_t c = 0; c < w; ++c) gbias[c0 + c] += acc[c];
-    }
-  });
+  add_column_sums(G, R, O, gbias);
 }
 
 Var linear_impl(Var x, Var w, const Var* b) {
@@ -252,5 +237,23 @@ Var matmul(Var a, Var b, bool trans_a, bool trans_b) {
 
 Var linear(Var x, Var w) { return linear_impl(x, w, nullptr); }
 Var linear(Var x, Var w, Var b) { return linear_impl(x, w, &b); }
+
+void add_column_sums(const real* d, int64_t rows, int64_t cols, real* out) {
+  // Each tile's sums stay in a local accumulator (registers); tiles are independent.
+  constexpr int64_t kTile = 64;
+  const int64_t tiles = (cols + kTile - 1) / kTile;
+  const int64_t grain = std::max<int64_t>(1, kRowGrain / std::max<int64_t>(rows * kTile, 1));
+  ThreadPool::global().parallel_for(0, tiles, grain, [&](int64_t b, int64_t e) {
+    for (int64_t tile = b; tile < e; ++tile) {
+      const int64_t c0 = tile * kTile, w = std::min(kTile, cols - c0);
+      real acc[kTile] = {};
+      for (int64_t r = 0; r < rows; ++r) {
+        const real* row = d + r * cols + c0;
+        for (int64_t c = 0; c < w; ++c) acc[c] += row[c];
+      }
+      for (int64_t c = 0; c < w; ++c) out[c0 + c] += acc[c];
+    }
+  });
+}
 
 PONY_NS_END

@@ -13,4 +13,9 @@ Var matmul(Var a, Var b, bool trans_a = false, bool trans_b = false);
 Var linear(Var x, Var w);
 Var linear(Var x, Var w, Var b);
 
+// out[c] += sum over rows r of d[r, c] for a row-major d [rows, cols]: the bias gradient of a
+// linear layer. Column tiles run in parallel, each summing its rows in order (deterministic).
+// Shared by linear's backward and nn's fused layers.
+void add_column_sums(const real* d, int64_t rows, int64_t cols, real* out);
+
 PONY_NS_END

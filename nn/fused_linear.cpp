@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "autodiff/gemm.h"
+#include "autodiff/ops_linalg.h"
 #include "autodiff/ops_elementwise.h"
 #include "autodiff/thread_pool.h"
 #include "nn/fused_math.h"
@@ -149,23 +150,6 @@ void dispatch(Activation a, F&& f) {
   }
 }
 
-// gb[c] += sum over rows of D[r, c], in column tiles, rows in order.
-void column_sums(const real* D, int64_t R, int64_t O, real* gb) {
-  constexpr int64_t kTile = 64;
-  const int64_t tiles = (O + kTile - 1) / kTile;
-  const int64_t grain = std::max<int64_t>(1, kGrain / std::max<int64_t>(R * kTile, 1));
-  ThreadPool::global().parallel_for(0, tiles, grain, [&](int64_t b, int64_t e) {
-    for (int64_t tile = b; tile < e; ++tile) {
-      const int64_t c0 = tile * kTile, w = std::min(kTile, O - c0);
-      real acc[kTile] = {};
-      for (int64_t r = 0; r < R; ++r) {
-        const real* d = D + r * O + c0;
-        for (int64_t c = 0; c < w; ++c) acc[c] += d[c];
-      }
-      for (int64_t c = 0; c < w; ++c) gb[c0 + c] += acc[c];
-    }
-  });
-}
 
 void linear_act_backward(Tape& t, const Node& n) {
   const FusedLinearAttrs at = Tape::attrs<FusedLinearAttrs>(n);
@@ -187,7 +171,7 @@ void linear_act_backward(Tape& t, const Node& n) {
     for_rows(R, O, [&](int64_t r0, int64_t r1) { fill_dz(r0, r1, 0, O); });
     if (gx) gemm(false, false, R, I, O, real(1), dz, O, W, I, real(1), gx, I);
     if (gw) gemm(true, false, O, I, R, real(1), dz, O, X, I, real(1), gw, I);
-    if (gb) column_sums(dz, R, O, gb);
+    if (gb) add_column_sums(dz, R, O, gb);
     return;
   }
   // Short: dz first (only with an activation; otherwise it is the incoming gradient), then ONE

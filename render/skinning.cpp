@@ -172,7 +172,6 @@ void lbs_backward(Tape& t, const Node& n) {
         for (int64_t b = 0; b < B; ++b) {
           const real* Tb = a.transforms + b * J * 12;
           const real* vi = v + ((a.shared_vertices ? 0 : b * V) + i) * 3;
-          const real* wi = w + ((a.shared_weights ? 0 : b * V) + i) * J;
           const real* gi = g + (b * V + i) * 3;
           if (gv) {
             const real* A = a.blended + (b * V + i) * 12;
