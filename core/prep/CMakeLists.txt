@@ -1,0 +1,1 @@
+# core/prep: filled by its issue.

@@ -1,0 +1,1 @@
+# core/synth: filled by its issue.

@@ -1,0 +1,1 @@
+# core/zeroad: filled by its issue.
