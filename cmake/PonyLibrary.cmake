@@ -1,13 +1,16 @@
-# pony_add_library(<name> SOURCES ... [DEPS ...] [PUBLIC_LIBS ...])
+# pony_add_library(<name> SOURCES ... [DEPS ...] [PUBLIC_LIBS ...] [HEADER_DIR dir])
 # Creates pony_<name> (float) and pony_<name>_f64 (double, PONY_DOUBLE) from the same sources.
 # DEPS are other pony libraries by short name (linked in the matching precision); PUBLIC_LIBS are
-# external targets. Headers are installed under include/ponymation/<name>/, and users include
-# them as "<name>/file.h", the same path as inside the tree.
+# external targets. Headers are installed under include/ponymation/<HEADER_DIR>/ (default <name>),
+# and users include them as "<HEADER_DIR>/file.h", the same path as inside the tree.
 set(PONY_FLOAT_LIBS "" CACHE INTERNAL "")
 set(PONY_DOUBLE_LIBS "" CACHE INTERNAL "")
 
 function(pony_add_library name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PUBLIC_LIBS;PRIVATE_LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "HEADER_DIR" "SOURCES;DEPS;PUBLIC_LIBS;PRIVATE_LIBS" ${ARGN})
+  if(NOT ARG_HEADER_DIR)
+    set(ARG_HEADER_DIR ${name})
+  endif()
   foreach(variant IN ITEMS float double)
     if(variant STREQUAL "float")
       set(target pony_${name})
@@ -42,5 +45,5 @@ function(pony_add_library name)
     endif()
   endforeach()
   file(GLOB headers RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*.h)
-  install(FILES ${headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/ponymation/${name})
+  install(FILES ${headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/ponymation/${ARG_HEADER_DIR})
 endfunction()

@@ -1,6 +1,6 @@
-# core: Ponymation itself. data/ (dataset format, animal rigs, loader), zeroad/ (0 A.D. asset
+# core: Ponymation itself. config/ (RunConfig and presets), data/ (dataset format, animal rigs, loader), zeroad/ (0 A.D. asset
 # readers), synth/ (procedural animals, the synthetic video renderer), prep/ (real-video
-# preprocessing); later model/, train/, infer/, eval/.
+# preprocessing), model/ (the model parts as tape ops, both precisions); later train/, infer/, eval/.
 # Data code does not differentiate anything, so these libraries are built once, in float, and
 # link the float render library (pony_core_add_library). Headers install under
 # include/ponymation/core/<name>/ and are included as "core/<name>/file.h".
@@ -28,7 +28,9 @@ function(pony_core_add_library name)
   install(FILES ${headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/ponymation/core/${name})
 endfunction()
 
+add_subdirectory(config)
 add_subdirectory(data)
 add_subdirectory(zeroad)
 add_subdirectory(synth)
 add_subdirectory(prep)
+add_subdirectory(model)

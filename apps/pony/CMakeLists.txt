@@ -3,7 +3,7 @@
 add_library(pony_cli_gradcheck STATIC gradcheck_command.cpp)
 # PRIVATE: PONY_DOUBLE must stay inside this library, not reach the float code of pony itself.
 target_link_libraries(pony_cli_gradcheck PRIVATE pony_autodiff_cases pony_render_cases pony_render_geometry_cases
-  pony_nn_cases nlohmann_json::nlohmann_json)
+  pony_nn_cases pony_model_cases nlohmann_json::nlohmann_json)
 
 add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp
   ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp

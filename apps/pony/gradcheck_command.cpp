@@ -5,6 +5,7 @@
 #include <string>
 
 #include "autodiff/cases/cases.h"
+#include "core/model/cases/model_cases.h"
 #include "nn/cases/layer_cases.h"
 #include "render/cases/cases.h"
 #include "render/cases/geometry_cases.h"
@@ -30,6 +31,7 @@ int gradcheck_main(const std::vector<std::string>& argv) {
   register_nn_cases(reg);
   register_render_cases(reg);
   register_render_geometry_cases(reg);
+  register_model_cases(reg);
 
   const bool json = args.has("json");
   int total = 0, failed = 0;

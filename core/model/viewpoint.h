@@ -1,0 +1,48 @@
+// viewpoint.h: the reference's multi-hypothesis rigid pose ("quadlookat", REFERENCE.md section 5)
+// from the pose head's 19 raw values per frame, as tape ops.
+//
+// raw [N,19]: indices 4k..4k+3 = [logit_k, fx_k, fy_k, fz_k] for hypotheses k = 0..3, 16..18 the
+// translation. Hypothesis k looks along f_k = normalize(s_k * softplus_beta(fx, fz)) with y forced
+// to 0 (yaw only) and the orthant signs s_k = (+,+), (-,+), (-,-), (+,-) on (x, z), so each covers one
+// azimuth quadrant; beta = ln 2 / 0.5 makes a zero input give 0.5. The camera rotation is the
+// transpose of look_at_rotation(f, (0,1,0)); w2c = [R | t + (0, 0, -distance)], with
+// t = tanh(raw_t) * limit * tan(fov/2) * distance.
+// Probabilities p = softmax(-logit / tau), tau = 1 / clip(iter / scale / rot_temp_scalar, 1, 100),
+// blended with uniform as w/4 + (1 - w) p, w = clip(1 - (iter - u) / u, 0, 1) for u = uniform_until.
+// The selected hypothesis is argmax p (the paper's and the code's choice for Ponymation).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "autodiff/tape.h"
+
+PONY_NS_BEGIN
+
+struct ViewpointOptions {
+  double camera_distance = 10;
+  double fov_y_deg = 25;
+  double translation_limit[3] = {0.2, 0.2, 0.5};
+  double rot_temp_scalar = 2;
+  int64_t temperature_scale = 1000;
+  int64_t uniform_until = 2000;
+};
+
+struct Viewpoint {
+  Var w2c;                     // [N,4,4] of the selected hypothesis
+  Var forward;                 // [N,4,3] unit forward vectors of every hypothesis
+  Var translation;             // [N,3] (before the distance offset)
+  Var logits;                  // [N,4]
+  Var selected_logit;          // [N]
+  Var pose6;                   // [N,6]: selected forward and translation (campose_smooth)
+  Tensor probabilities;        // [N,4], detached (they re-weight losses, no gradient)
+  std::vector<int32_t> selected;  // [N]
+};
+
+// Hypothesis probabilities at training iteration `iter` (detached): logits [N,4] -> [N,4].
+Tensor hypothesis_probabilities(const Tensor& logits, int64_t iter, const ViewpointOptions& options);
+// The viewpoint of each frame; `iter` drives the temperature and the uniform blend.
+Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& options);
+// L_hyp = mean over frames of (selected_logit - target)^2, target [N] detached.
+Var hypothesis_loss(const Viewpoint& viewpoint, const Tensor& target);
+
+PONY_NS_END

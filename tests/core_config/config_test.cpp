@@ -1,0 +1,108 @@
+// config_test.cpp: presets parse and keep the reference numbers, user files lay over presets,
+// unknown keys and wrong types are errors naming the full field path, and to_json round-trips.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "autodiff/error.h"
+#include "core/config/run_config.h"
+
+namespace pc = pony::config;
+
+namespace {
+std::string error_of(const std::string& json) {
+  try {
+    pc::apply_json(pc::RunConfig{}, json, "user.json");
+  } catch (const pony::Error& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(RunConfig, PaperPresetIsTheReference) {
+  const auto c = pc::preset_config("paper");
+  EXPECT_EQ(c.sdf.grid_res, 256);
+  EXPECT_EQ(c.sdf.grid_res_coarse, 128);
+  EXPECT_EQ(c.sdf.width, 256);
+  EXPECT_EQ(c.texture.layers, 8);
+  EXPECT_EQ(c.feature_field.symmetric, false);
+  EXPECT_DOUBLE_EQ(c.loss.mask_inv_dt, 100);
+  EXPECT_DOUBLE_EQ(c.loss.eikonal, 0.01);
+  EXPECT_DOUBLE_EQ(c.train.pretrain.lr, 1e-4);
+  EXPECT_EQ(c.train.pretrain.iterations, 140000);
+  EXPECT_EQ(c.train.stage1.frames, 10);
+  EXPECT_EQ(c.train.stage2.batch, 20);
+  EXPECT_EQ(c.schedule.deform_iter, 90000);
+  EXPECT_EQ(c.preset, "paper");
+}
+
+TEST(RunConfig, EveryPresetLoadsAndValidates) {
+  for (const auto& name : pc::preset_names()) {
+    const auto c = pc::preset_config(name);
+    EXPECT_EQ(c.preset, name);
+    EXPECT_NO_THROW(pc::validate(c)) << name;
+  }
+  const auto tiny = pc::preset_config("tiny");
+  const auto cpu = pc::preset_config("cpu");
+  EXPECT_LT(tiny.sdf.grid_res, cpu.sdf.grid_res);
+  EXPECT_LT(cpu.sdf.grid_res, pc::preset_config("paper").sdf.grid_res);
+  EXPECT_LT(tiny.train.pretrain.iterations, cpu.train.pretrain.iterations);
+  // Only the named fields change: the cpu preset keeps the reference loss weights.
+  EXPECT_DOUBLE_EQ(cpu.loss.mask, 10);
+  EXPECT_DOUBLE_EQ(cpu.loss.feature, 10);
+}
+
+TEST(RunConfig, UnknownPresetListsTheKnownOnes) {
+  try {
+    pc::preset_config("huge");
+    FAIL() << "no error";
+  } catch (const pony::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("tiny"), std::string::npos) << e.what();
+  }
+}
+
+TEST(RunConfig, UserFileLaysOverAPreset) {
+  const auto c = pc::apply_json(pc::RunConfig{}, R"({"preset": "tiny", "sdf": {"width": 48}, "train": {"seed": 7}})",
+                                "user.json");
+  EXPECT_EQ(c.sdf.width, 48);
+  EXPECT_EQ(c.sdf.grid_res, pc::preset_config("tiny").sdf.grid_res);
+  EXPECT_EQ(c.train.seed, 7u);
+  EXPECT_EQ(c.preset, "tiny");
+}
+
+TEST(RunConfig, UnknownKeysNameTheFullPath) {
+  const auto top = error_of(R"({"sdff": {}})");
+  EXPECT_NE(top.find("user.json"), std::string::npos) << top;
+  EXPECT_NE(top.find("unknown field 'sdff'"), std::string::npos) << top;
+  const auto nested = error_of(R"({"train": {"stage1": {"itrations": 5}}})");
+  EXPECT_NE(nested.find("unknown field 'train.stage1.itrations'"), std::string::npos) << nested;
+  EXPECT_EQ(error_of(R"({"//": "a comment", "sdf": {"// why": "comments are allowed"}})"), "");
+}
+
+TEST(RunConfig, WrongTypesAndBadValuesNameTheField) {
+  const auto type = error_of(R"({"sdf": {"grid_res": "big"}})");
+  EXPECT_NE(type.find("'sdf.grid_res'"), std::string::npos) << type;
+  const auto object = error_of(R"({"sdf": 3})");
+  EXPECT_NE(object.find("'sdf'"), std::string::npos) << object;
+  const auto value = error_of(R"({"train": {"stage1": {"trainable": "legs"}}})");
+  EXPECT_NE(value.find("train.stage1.trainable"), std::string::npos) << value;
+  const auto odd = error_of(R"({"sdf": {"grid_res": 33}})");
+  EXPECT_NE(odd.find("grid_res"), std::string::npos) << odd;
+  EXPECT_NE(error_of("{not json"), "");
+  EXPECT_NE(error_of("[1, 2]"), "");
+}
+
+TEST(RunConfig, JsonRoundTripsEveryField) {
+  auto c = pc::preset_config("cpu");
+  c.train.seed = 12345;
+  c.pose.translation_limit = {0.1, 0.3, 0.7};
+  c.encoder.dino_weights = "w.safetensors";
+  const std::string text = pc::to_json(c);
+  const auto back = pc::apply_json(pc::RunConfig{}, text, "round trip");
+  EXPECT_EQ(pc::to_json(back), text);
+  EXPECT_EQ(back.train.seed, 12345u);
+  EXPECT_DOUBLE_EQ(back.pose.translation_limit[2], 0.7);
+  // Written configs differ from the defaults where the preset says so.
+  EXPECT_NE(text, pc::to_json(pc::RunConfig{}));
+}
