@@ -114,5 +114,6 @@ Result bench_dmtet_64(const Context& ctx);
 Result bench_dmtet_128(const Context& ctx);
 Result bench_tape_overhead(const Context& ctx);
 Result bench_mlp_fwd_bwd(const Context& ctx);
+Result bench_vit_s8_256(const Context& ctx);
 
 }  // namespace pony::bench

@@ -11,9 +11,10 @@
 namespace pony::bench {
 
 std::string default_peer_script() {
-  // This file sits in <source>/bench/; the script next to it, in peers/.
+  // The script lives in <source>/bench/peers/. PONY_SOURCE_DIR is set by the build: __FILE__ may
+  // be relative (ccache's base_dir rewrites it), which would break runs from another directory.
   namespace fs = std::filesystem;
-  const fs::path p = fs::path(__FILE__).parent_path() / "peers" / "torch_bench.py";
+  const fs::path p = fs::path(PONY_SOURCE_DIR) / "bench" / "peers" / "torch_bench.py";
   std::error_code ec;
   return fs::exists(p, ec) ? p.string() : std::string();
 }

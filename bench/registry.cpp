@@ -16,6 +16,8 @@ const std::vector<Benchmark>& registry() {
        bench_raster_fwd_bwd_256},
       {"dmtet_64", "reference SDF MLP on the 64 tet grid, DMTet extraction, normals, backward, ms", bench_dmtet_64},
       {"dmtet_128", "the same on the 128 grid, ms", bench_dmtet_128},
+      {"vit_s8_256", "DINO ViT-S/8 forward on one 256x256 image (1025 tokens), random weights, ms",
+       bench_vit_s8_256},
   };
   return list;
 }

@@ -4,4 +4,5 @@
 list(APPEND PONY_NN_LAYER_SOURCES
   fused_linear.cpp fused_attention.cpp fused_harmonic.cpp fused_norm.cpp
   linear.cpp mlp.cpp embedding.cpp norm.cpp conv.cpp attention.cpp transformer.cpp
+  vit.cpp vit_weights.cpp
   bench_layers.cpp)

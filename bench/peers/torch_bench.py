@@ -11,6 +11,10 @@ also be run by hand. The workloads mirror the C++ benchmarks (bench/*.cpp):
                   dispatched from C++, as our tape's are) and, as tape_overhead_eager, from Python.
   gemm_512        512^3 SGEMM, GFLOP/s: Eigen 3 with OpenMP (eigen_gemm.cpp, compiled here with the
                   system compiler and cached), and torch.mm as gemm_512_torch.
+  vit_s8_256      DINO ViT-S/8 forward on one 256x256 image (1025 tokens), random weights, batch 1,
+                  ms: timm's vit_small_patch8_224 built at img_size 256 (its 28x28 pos-embed
+                  resampled to 32x32 once at build time, as pony resamples per forward), under
+                  inference_mode; a hand-written equivalent when timm is not installed.
 
 Timing: warm-up, then the median of repeated runs (at least --min-time seconds and --min-reps
 runs, or exactly --repeat runs).
@@ -29,7 +33,7 @@ import time
 import warnings
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-ALL = ["gemm_512", "tape_overhead", "mlp_fwd_bwd", "transformer_fwd_bwd", "dmtet_64", "dmtet_128"]
+ALL = ["gemm_512", "tape_overhead", "mlp_fwd_bwd", "transformer_fwd_bwd", "dmtet_64", "dmtet_128", "vit_s8_256"]
 # Grid vertex counts of pony's tet grids (render/tetgrid.h): (res/2 + 1)^3.
 DMTET_POINTS = {"dmtet_64": 33 ** 3, "dmtet_128": 65 ** 3}
 
@@ -118,6 +122,63 @@ def bench_sdf_mlp(torch, a, peer, name):
     med, best, reps = measure(step, a.min_time, 3, a.repeat)
     emit(name=name, value=med * 1e3, unit="ms", peer=peer + " (SDF MLP only)", median_ms=med * 1e3,
          min_ms=best * 1e3, reps=reps)
+
+
+def vit_s8_model(torch):
+    # timm's ViT-S/8 at 256 (dynamic pos-embed resampling would add ~0.1 ms); else the same
+    # computation written out (pre-LN blocks, qkv bias, SDPA attention, erf GELU, eps 1e-6).
+    try:
+        import timm
+        m = timm.create_model("vit_small_patch8_224", pretrained=False, img_size=256, num_classes=0)
+        return m.eval(), "timm " + timm.__version__
+    except Exception:
+        pass
+    import torch.nn as nn
+    import torch.nn.functional as F
+
+    class Block(nn.Module):
+        def __init__(self, d=384, h=6):
+            super().__init__()
+            self.h = h
+            self.norm1, self.norm2 = nn.LayerNorm(d, eps=1e-6), nn.LayerNorm(d, eps=1e-6)
+            self.qkv, self.proj = nn.Linear(d, 3 * d), nn.Linear(d, d)
+            self.fc1, self.fc2 = nn.Linear(d, 4 * d), nn.Linear(4 * d, d)
+
+        def forward(self, x):
+            B, N, C = x.shape
+            q, k, v = self.qkv(self.norm1(x)).reshape(B, N, 3, self.h, C // self.h).permute(2, 0, 3, 1, 4)
+            x = x + self.proj(F.scaled_dot_product_attention(q, k, v).transpose(1, 2).reshape(B, N, C))
+            return x + self.fc2(F.gelu(self.fc1(self.norm2(x))))
+
+    class ViT(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.patch = nn.Conv2d(3, 384, 8, 8)
+            self.cls = nn.Parameter(torch.randn(1, 1, 384) * 0.02)
+            self.pos = nn.Parameter(torch.randn(1, 1025, 384) * 0.02)
+            self.blocks = nn.Sequential(*[Block() for _ in range(12)])
+            self.norm = nn.LayerNorm(384, eps=1e-6)
+
+        def forward(self, x):
+            t = self.patch(x).flatten(2).transpose(1, 2)
+            t = torch.cat((self.cls.expand(x.shape[0], -1, -1), t), 1) + self.pos
+            return self.norm(self.blocks(t))
+
+    return ViT().eval(), "hand-written (timm unavailable)"
+
+
+def bench_vit(torch, a, peer):
+    torch.manual_seed(0)
+    model, what = vit_s8_model(torch)
+    x = torch.rand(1, 3, 256, 256)
+
+    def step():
+        with torch.inference_mode():
+            model.forward_features(x) if hasattr(model, "forward_features") else model(x)
+
+    med, best, reps = measure(step, a.min_time, min(a.min_reps, 5), a.repeat, warmup_time=0, warmup_min=1)
+    emit(name="vit_s8_256", value=med * 1e3, unit="ms", peer=peer + " " + what + " vit_small_patch8 at 256",
+         median_ms=med * 1e3, min_ms=best * 1e3, reps=reps)
 
 
 def bench_tape(torch, a, peer):
@@ -226,6 +287,8 @@ def main():
     for name in ("dmtet_64", "dmtet_128"):
         if name in only:
             bench_sdf_mlp(torch, a, peer, name)
+    if "vit_s8_256" in only:
+        bench_vit(torch, a, peer)
     return 0
 
 
