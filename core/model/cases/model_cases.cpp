@@ -35,6 +35,9 @@ void add_viewpoint_cases(GradcheckRegistry& r) {
 
 }  // namespace
 
-void register_model_cases(GradcheckRegistry& r) { add_viewpoint_cases(r); }
+// Each part's case file defines its add_*_cases (declared in model_cases.h) and adds one line here.
+void register_model_cases(GradcheckRegistry& r) {
+  add_viewpoint_cases(r);
+}
 
 PONY_NS_END
