@@ -21,7 +21,7 @@ const Command kCommands[] = {
     {"gradcheck", pony::cli::gradcheck_main, "check every differentiable op against finite differences"},
     {"bench", pony::cli::bench_main, "run the benchmark suite (JSON with --json)"},
     {"prep", pony::cli::prep_main, "real video + per-frame masks -> dataset sequences (crops, filtering)"},
-    {"features", pony::cli::features_main, "DINO ViT token maps or PCA feat16 PNGs of images"},
+    {"features", pony::cli::features_main, "DINO ViT tokens and keys (.npy), or PCA feat16 PNGs of images"},
     {"synth", pony::cli::synth_main, "render a synthetic video dataset (procedural or 0 A.D. animals) with ground truth"},
 };
 

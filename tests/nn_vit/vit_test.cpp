@@ -1,9 +1,10 @@
 // vit_test.cpp: nn/vit.h and nn/vit_weights.h. The bicubic resampling against PyTorch's
 // F.interpolate examples and exact properties (rows sum to 1 so constants are kept, a ramp follows
 // Keys' first moment for A = -0.75, mirror symmetry, grid samples hit, scale 1 is the identity),
-// the ViT forward against the PyTorch
-// fixture (tests/fixtures/make_vit_fixtures.py), DINO ViT-S/8's names and parameter count, the
-// floor-to-patch cropping, and the weight loader's errors.
+// the 2-block ViT-S/8-shaped forward against timm (tests/fixtures/make_vit_fixtures.py; the weights
+// come from the generator in vit_fixture_weights.h, checked bit for bit against the script's),
+// DINO ViT-S/8's names and parameter count, the floor-to-patch cropping, and the weight loader's
+// errors.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -17,6 +18,7 @@
 #include "nn/vit_weights.h"
 #include "../nn/error_of.h"
 #include "../nn/temp_dir.h"
+#include "vit_fixture_weights.h"
 
 namespace pony {
 namespace {
@@ -24,7 +26,16 @@ namespace {
 using test::error_of;
 using test::TempDir;
 
-const std::string kWeights = std::string(PONY_VIT_FIXTURES) + "/vit_s8_2block.safetensors";
+// The generated fixture weights, written once per test process (about 16 MB, removed at exit).
+const std::string& weights_file() {
+  static const TempDir dir;
+  static const std::string path = [] {
+    const std::string p = dir.file("vit_s8_2block.safetensors");
+    test::write_vit_fixture_weights(p);
+    return p;
+  }();
+  return path;
+}
 const std::string kExpected = std::string(PONY_VIT_FIXTURES) + "/vit_s8_2block_expected.safetensors";
 
 // max |a - b| / max |b|: relative to the reference's scale, so near-zero entries do not dominate.
@@ -57,8 +68,11 @@ TEST(Bicubic, MatchesPyTorchScaleFactorSizeAndDinoExamples) {
     int64_t oh, ow;
     double sh, sw;
   };
-  const double dino = 32.1 / 28;
-  const Case cases[] = {{"scale", 6, 4, 1.37, 0.61}, {"size", 9, 4, 0, 0}, {"dino", 32, 32, dino, dino}};
+  const double dino = 32.1 / 28, dino8 = 8.1 / 28;
+  const Case cases[] = {{"scale", 6, 4, 1.37, 0.61},
+                        {"size", 9, 4, 0, 0},
+                        {"dino", 32, 32, dino, dino},
+                        {"dino8", 8, 8, dino8, dino8}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const Tensor in = to_channel_last(ref.tensor(std::string("bicubic.") + c.name + ".input"));
@@ -169,19 +183,43 @@ TEST(Bicubic, BadArgumentsAreErrors) {
 
 // ---- the model ----
 
+TEST(ViT, GeneratedWeightsMatchThePythonScriptBitForBit) {
+  const SafeTensors ref = SafeTensors::load(kExpected);
+  EXPECT_EQ(ref.metadata("weights"), "fnv1a64-splitmix64-v1");
+  const SafeTensors st = SafeTensors::load(weights_file());
+  // The reference samples are whole tensors except row0, the first row of the [384, 1536] fc2.
+  const struct {
+    const char* ref;
+    const char* name;
+  } cases[] = {{"generated.cls_token", "cls_token"},
+               {"generated.norm.weight", "norm.weight"},
+               {"generated.blocks.1.mlp.fc2.weight.row0", "blocks.1.mlp.fc2.weight"}};
+  for (const auto& c : cases) {
+    const Tensor want = ref.tensor(c.ref), got = st.tensor(c.name);
+    ASSERT_LE(want.numel(), got.numel()) << c.ref;
+    for (int64_t i = 0; i < want.numel(); ++i) ASSERT_EQ(got[i], want[i]) << c.ref << " [" << i << "]";
+  }
+  // The scales keep activations sane: LayerNorm weights in [0.8, 1.2), linears ~ 1/sqrt(fan_in).
+  const Tensor nw = st.tensor("blocks.0.norm1.weight"), qkv = st.tensor("blocks.0.attn.qkv.weight");
+  for (int64_t i = 0; i < nw.numel(); ++i) ASSERT_TRUE(nw[i] >= 0.8f && nw[i] < 1.2f) << nw[i];
+  double s2 = 0;
+  for (int64_t i = 0; i < qkv.numel(); ++i) s2 += double(qkv[i]) * qkv[i];
+  EXPECT_NEAR(std::sqrt(s2 / double(qkv.numel())) * std::sqrt(384.0), 1.0, 0.01);
+}
+
 TEST(ViT, OptionsAreReadFromTheFixture) {
-  const ViTOptions o = vit_options_from(SafeTensors::load(kWeights));
+  const ViTOptions o = vit_options_from(SafeTensors::load(weights_file()));
   EXPECT_EQ(o.depth, 2);
-  EXPECT_EQ(o.dim, 128);
-  EXPECT_EQ(o.heads, 4);  // from the metadata
-  EXPECT_EQ(o.mlp_hidden, 512);
+  EXPECT_EQ(o.dim, 384);
+  EXPECT_EQ(o.heads, 6);
+  EXPECT_EQ(o.mlp_hidden, 1536);
   EXPECT_EQ(o.patch, 8);
   EXPECT_EQ(o.in_channels, 3);
   EXPECT_EQ(o.pos_grid, 28);
 }
 
 TEST(ViT, ForwardMatchesPyTorch) {
-  const auto m = load_pretrained_vit(kWeights);
+  const auto m = load_pretrained_vit(weights_file());
   const SafeTensors ref = SafeTensors::load(kExpected);
   Tape tape;
   NoGradGuard ng;
@@ -197,14 +235,25 @@ TEST(ViT, ForwardMatchesPyTorch) {
   EXPECT_LE(ek, 1e-5);
   EXPECT_LE(ec, 1e-5);
   std::printf("fixture max rel error: tokens %.3g, keys %.3g, cls %.3g\n", et, ek, ec);
+}
+
+TEST(ViT, PositionEmbeddingIsResampledWithDinosScaleFactor) {
+  // 28x28 -> 8x8 with scale 8.1/28 (the bicubic "dino8" case checks that resampling against
+  // PyTorch); the CLS entry is kept.
+  const auto m = load_pretrained_vit(weights_file());
+  Tape tape;
   const Var pos = m->vit.position_embedding(tape, 8, 8);
-  const Tensor pos_ref = ref.tensor("pos_resized");
-  ASSERT_EQ(pos.shape(), pos_ref.shape());
-  EXPECT_LE(rel_error(pos.value().values(), pos_ref.values()), 1e-6);
+  ASSERT_EQ(pos.shape(), (Shape{1, 65, 384}));
+  const Tensor full = m->store.get("pos_embed").value_tensor();
+  Tensor grid(Shape{28, 28, 384});
+  for (int64_t i = 0; i < grid.numel(); ++i) grid[i] = full[384 + i];
+  const Tensor want = resize_bicubic(grid, 8, 8, 8.1 / 28, 8.1 / 28);
+  for (int64_t c = 0; c < 384; ++c) ASSERT_EQ(pos.data()[c], full[c]);
+  EXPECT_LE(rel_error(std::span<const real>(pos.data() + 384, size_t(want.numel())), want.values()), 1e-6);
 }
 
 TEST(ViT, FullGridUsesThePositionEmbeddingUnchanged) {
-  const auto m = load_pretrained_vit(kWeights);
+  const auto m = load_pretrained_vit(weights_file());
   Tape tape;
   const Var pos = m->vit.position_embedding(tape, 28, 28);
   const Tensor want = m->store.get("pos_embed").value_tensor();
@@ -214,7 +263,7 @@ TEST(ViT, FullGridUsesThePositionEmbeddingUnchanged) {
 
 TEST(ViT, ImagesAreCutToWholePatches) {
   // A 70x67 image gives the 8x8 tokens of its top-left 64x64 part, as the stride-8 conv does.
-  const auto m = load_pretrained_vit(kWeights);
+  const auto m = load_pretrained_vit(weights_file());
   Rng rng(5);
   const Tensor big = Tensor::uniform(Shape{1, 3, 70, 67}, rng, 0, 1);
   Tape tape;
@@ -222,7 +271,7 @@ TEST(ViT, ImagesAreCutToWholePatches) {
   const Var b = tape.constant(big);
   const ViTOutputs o1 = m->vit.forward(tape, b);
   const ViTOutputs o2 = m->vit.forward(tape, slice(slice(b, 2, 0, 64), 3, 0, 64));
-  ASSERT_EQ(o1.tokens.shape(), (Shape{1, 8, 8, 128}));
+  ASSERT_EQ(o1.tokens.shape(), (Shape{1, 8, 8, 384}));
   EXPECT_EQ(rel_error(o1.tokens.value().values(), o2.tokens.value().values()), 0.0);
   EXPECT_EQ(rel_error(o1.keys.value().values(), o2.keys.value().values()), 0.0);
 }
@@ -241,7 +290,7 @@ TEST(ViT, DefaultIsDinoViTS8WithTimmNames) {
 }
 
 TEST(ViT, KeysOfAnEarlierBlockDiffer) {
-  const SafeTensors st = SafeTensors::load(kWeights);
+  const SafeTensors st = SafeTensors::load(weights_file());
   ViTOptions o = vit_options_from(st);
   o.key_block = 0;
   ParamStore store;
@@ -249,19 +298,19 @@ TEST(ViT, KeysOfAnEarlierBlockDiffer) {
   const ViT vit(store.scope(""), o, rng);
   store.finalize();
   load_vit_weights(st, vit, store);
-  const auto last = load_pretrained_vit(kWeights);
+  const auto last = load_pretrained_vit(weights_file());
   Rng r2(9);
   const Tensor img = Tensor::uniform(Shape{1, 3, 16, 24}, r2, 0, 1);
   Tape tape;
   NoGradGuard ng;
   const ViTOutputs a = vit.forward(tape, tape.constant(img)), b = last->vit.forward(tape, tape.constant(img));
-  ASSERT_EQ(a.keys.shape(), (Shape{1, 2, 3, 128}));
+  ASSERT_EQ(a.keys.shape(), (Shape{1, 2, 3, 384}));
   EXPECT_EQ(rel_error(a.tokens.value().values(), b.tokens.value().values()), 0.0);
   EXPECT_GT(rel_error(a.keys.value().values(), b.keys.value().values()), 0.1);
 }
 
 TEST(ViT, BadInputIsAnError) {
-  const auto m = load_pretrained_vit(kWeights);
+  const auto m = load_pretrained_vit(weights_file());
   Tape tape;
   EXPECT_NE(error_of([&] { m->vit.forward(tape, tape.constant(Tensor(Shape{1, 1, 16, 16}))); }).find("expected [N, 3"),
             std::string::npos);
@@ -284,7 +333,7 @@ struct Edit {
   std::string write(const TempDir& dir, const std::string& file) const {
     SafeTensorsWriter w;
     for (size_t i = 0; i < names.size(); ++i) w.add(names[i], tensors[i]);
-    w.set_metadata("num_heads", "4");
+    w.set_metadata("num_heads", "6");
     const std::string path = dir.file(file);
     w.write(path);
     return path;
@@ -300,18 +349,18 @@ std::string load_error(const std::string& path, PretrainedViT& m) {
 
 TEST(ViTWeights, WrongShapeMissingAndUnknownTensorsNameTheTensorAndFile) {
   TempDir dir;
-  const SafeTensors st = SafeTensors::load(kWeights);
-  auto m = load_pretrained_vit(kWeights);
+  const SafeTensors st = SafeTensors::load(weights_file());
+  auto m = load_pretrained_vit(weights_file());
   const Tensor before = m->store.get("norm.bias").value_tensor();
   {
     Edit e(st);
-    e.tensors[e.index("norm.bias")] = Tensor(Shape{127});
+    e.tensors[e.index("norm.bias")] = Tensor(Shape{383});
     const std::string path = e.write(dir, "shape.safetensors");
     const std::string msg = load_error(path, *m);
     EXPECT_NE(msg.find("'norm.bias'"), std::string::npos) << msg;
     EXPECT_NE(msg.find(path), std::string::npos) << msg;
-    EXPECT_NE(msg.find("[127]"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("expected [128]"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("[383]"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("expected [384]"), std::string::npos) << msg;
   }
   {
     Edit e(st);
@@ -326,9 +375,9 @@ TEST(ViTWeights, WrongShapeMissingAndUnknownTensorsNameTheTensorAndFile) {
   {
     Edit e(st);
     e.names.push_back("head.weight");
-    e.tensors.push_back(Tensor(Shape{10, 128}));
+    e.tensors.push_back(Tensor(Shape{10, 384}));
     // A wrong tensor that comes first in the file must not change anything either.
-    e.tensors[e.index("norm.bias")] = Tensor::full(Shape{128}, real(5));
+    e.tensors[e.index("norm.bias")] = Tensor::full(Shape{384}, real(5));
     const std::string path = e.write(dir, "unknown.safetensors");
     const std::string msg = load_error(path, *m);
     EXPECT_NE(msg.find("unknown tensor 'head.weight'"), std::string::npos) << msg;
@@ -340,7 +389,7 @@ TEST(ViTWeights, WrongShapeMissingAndUnknownTensorsNameTheTensorAndFile) {
     // An extra block is an unknown tensor too (the model was built with 2 blocks).
     Edit e(st);
     e.names.push_back("blocks.2.norm1.weight");
-    e.tensors.push_back(Tensor(Shape{128}));
+    e.tensors.push_back(Tensor(Shape{384}));
     const std::string msg = load_error(e.write(dir, "extra_block.safetensors"), *m);
     EXPECT_NE(msg.find("unknown tensor 'blocks.2.norm1.weight'"), std::string::npos) << msg;
   }
@@ -348,15 +397,17 @@ TEST(ViTWeights, WrongShapeMissingAndUnknownTensorsNameTheTensorAndFile) {
 
 TEST(ViTWeights, TruncatedFileIsAnErrorNamingTheFileAndTensor) {
   TempDir dir;
-  std::ifstream in(kWeights, std::ios::binary);
+  std::ifstream in(weights_file(), std::ios::binary);
   std::vector<char> bytes((std::istreambuf_iterator<char>(in)), {});
-  ASSERT_GT(bytes.size(), 5000u);
-  bytes.resize(bytes.size() - 4000);
+  // Cut into the last tensor in file order, so that it alone runs past the end.
+  const SafeTensorEntry last_entry = SafeTensors::load(weights_file()).entries().back();
+  const std::string last = last_entry.name;
+  const size_t cut = size_t(last_entry.end - last_entry.begin) / 2;
+  ASSERT_GT(cut, 100u);
+  bytes.resize(bytes.size() - cut);
   const std::string path = dir.file("truncated.safetensors");
   std::ofstream(path, std::ios::binary).write(bytes.data(), long(bytes.size()));
   const std::string msg = error_of([&] { load_pretrained_vit(path); });
-  // The tensor whose bytes run past the cut: the last one in file order.
-  const std::string last = SafeTensors::load(kWeights).entries().back().name;
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
   EXPECT_NE(msg.find("tensor '" + last + "'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("data_offsets"), std::string::npos) << msg;
@@ -364,10 +415,10 @@ TEST(ViTWeights, TruncatedFileIsAnErrorNamingTheFileAndTensor) {
 
 TEST(ViTWeights, ShapeInferenceErrorsNameTheTensor) {
   TempDir dir;
-  const SafeTensors st = SafeTensors::load(kWeights);
+  const SafeTensors st = SafeTensors::load(weights_file());
   {
     Edit e(st);
-    e.tensors[e.index("pos_embed")] = Tensor(Shape{1, 100, 128});  // 99 is not a square grid
+    e.tensors[e.index("pos_embed")] = Tensor(Shape{1, 100, 384});  // 99 is not a square grid
     const std::string path = e.write(dir, "pos.safetensors");
     const std::string msg = error_of([&] { load_pretrained_vit(path); });
     EXPECT_NE(msg.find("'pos_embed'"), std::string::npos) << msg;
