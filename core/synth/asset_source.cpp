@@ -5,7 +5,9 @@
 #include <set>
 
 #include "autodiff/error.h"
+#include "core/synth/clip_speed.h"
 #include "core/synth/gaits.h"
+#include "core/synth/scene.h"
 #include "core/synth/procedural_animal.h"
 #include "core/zeroad/zeroad_animal.h"
 
@@ -67,6 +69,14 @@ class ProceduralSource : public AssetSource {
   MotionClip clip(const AnimalRig& rig, const AssetRef&, const std::string& name, uint64_t seed) const override {
     return make_gait_clip(rig, name, seed);
   }
+  GroundSpeed ground_speed(const AnimalRig& rig, const AssetRef&, const std::string& name, uint64_t seed,
+                           const MotionClip&) const override {
+    return {gait_info(rig, name, seed).ground_speed, "gait"};
+  }
+  std::vector<std::string> texture_variants(const AssetRef&) const override { return {}; }
+  cv::Mat texture(const AssetRef& a, const std::string& variant) const override {
+    throw_error("pony synth: procedural asset ", a.name, " has no texture variant '", variant, "'");
+  }
   static std::string join(const std::vector<std::string>& v) {
     std::string s;
     for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
@@ -94,6 +104,20 @@ class ZeroAdSource : public AssetSource {
   }
   MotionClip clip(const AnimalRig& rig, const AssetRef&, const std::string& name, uint64_t) const override {
     return load_zeroad_clip(cache_, name, rig);
+  }
+  GroundSpeed ground_speed(const AnimalRig& rig, const AssetRef&, const std::string& name, uint64_t,
+                           const MotionClip& clip) const override {
+    const ClipSpeedEstimate e = estimate_clip_ground_speed(rig, clip);
+    if (e.ok) return {e.ground_speed, "paws"};
+    return {gait_speed(name) * body_frame(rig).length, "table"};
+  }
+  std::vector<std::string> texture_variants(const AssetRef& a) const override {
+    std::vector<std::string> out;
+    for (const auto& v : zeroad_texture_variants(cache_, a.name)) out.push_back(v.first);
+    return out;
+  }
+  cv::Mat texture(const AssetRef& a, const std::string& variant) const override {
+    return load_zeroad_animal(cache_, a.name, variant).texture;
   }
 
  private:

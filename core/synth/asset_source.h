@@ -7,16 +7,29 @@
 // (zeroad_assets), default every asset of the species, minus the held-out test assets.
 // Clip requests are gait names; for 0 A.D. a request r matches a clip named r, or one whose name
 // holds "_r" (e.g. "walk" -> "horse_walk", "horse_walk_fast").
+//
+// Ground speed (model units per second): the root speed at which a clip's planted paws do not
+// slide. Procedural gaits know theirs (gait_info, "gait"); 0 A.D. clips step on the spot, so it
+// is estimated from the paws (clip_speed.h, "paws"), and only when that fails taken from the
+// gait_speed table in body lengths per second ("table").
+// Texture variants: 0 A.D. assets have several coats (zeroad_texture_variants); procedural ones
+// one, already varied by the seed.
 #pragma once
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <opencv2/core.hpp>
 #include <vector>
 
 #include "core/data/animal_rig.h"
 
 namespace pony::data {
+
+struct GroundSpeed {
+  double speed = 0;  // model units per second
+  std::string from;  // "gait", "paws" or "table"
+};
 
 struct AssetRef {
   std::string name;   // the rig's name
@@ -31,6 +44,13 @@ class AssetSource {
   // The clips of `asset` that match the requests, sorted; throws when none does.
   virtual std::vector<std::string> clips(const AssetRef& asset, const std::vector<std::string>& requested) const = 0;
   virtual MotionClip clip(const AnimalRig& rig, const AssetRef& asset, const std::string& name, uint64_t seed) const = 0;
+  // The ground speed of clip(rig, asset, name, seed), which is `clip`.
+  virtual GroundSpeed ground_speed(const AnimalRig& rig, const AssetRef& asset, const std::string& name, uint64_t seed,
+                                   const MotionClip& clip) const = 0;
+  // Names of the asset's texture variants, in a fixed order; empty when it has only its own.
+  virtual std::vector<std::string> texture_variants(const AssetRef& asset) const = 0;
+  // The texture (CV_8UC3 RGB) of a variant named by texture_variants, for the rig's uvs.
+  virtual cv::Mat texture(const AssetRef& asset, const std::string& variant) const = 0;
 };
 
 std::unique_ptr<AssetSource> make_procedural_source(const std::string& species);

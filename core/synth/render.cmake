@@ -10,6 +10,7 @@ list(APPEND PONY_SYNTH_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/keypoint_visibility.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/frame_renderer.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/dataset_writer.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/clip_speed.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/asset_source.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/synth.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/contact_sheet.cpp)

@@ -20,6 +20,22 @@ namespace {
 double draw(Rng& rng, const Range& r) { return rng.uniform(r.lo, r.hi); }
 int draw_index(Rng& rng, size_t n) { return int(std::min<uint64_t>(rng.next_u64() % n, n - 1)); }
 
+// A clip index, still clips weighted by `still_weight` against 1 for the others (uniform when
+// every clip has weight 0).
+size_t draw_clip(Rng& rng, const std::vector<std::string>& clips, double still_weight) {
+  std::vector<double> w(clips.size());
+  double total = 0;
+  for (size_t i = 0; i < clips.size(); ++i) total += w[i] = is_still_clip(clips[i]) ? still_weight : 1.0;
+  const double u = rng.uniform();
+  if (!(total > 0)) return std::min(size_t(u * double(clips.size())), clips.size() - 1);
+  double acc = 0;
+  for (size_t i = 0; i < clips.size(); ++i)
+    if (w[i] > 0 && u * total < (acc += w[i])) return i;
+  for (size_t i = clips.size(); i-- > 0;)
+    if (w[i] > 0) return i;
+  return 0;
+}
+
 Eigen::Matrix3d yaw_matrix(double h) {
   return Eigen::AngleAxisd(h, Eigen::Vector3d::UnitY()).toRotationMatrix();
 }
@@ -54,17 +70,25 @@ double gait_speed(const std::string& clip) {
   return 0.3;
 }
 
+bool is_still_clip(const std::string& clip) {
+  for (const char* name : {"idle", "graze", "eat", "stand", "rest"})
+    if (clip.find(name) != std::string::npos) return true;
+  return false;
+}
+
 Scene draw_scene(const SceneOptions& o, const std::vector<std::vector<std::string>>& clips_per_asset,
                  uint64_t sequence_seed) {
   PONY_CHECK(!clips_per_asset.empty(), "draw_scene: no assets");
   PONY_CHECK(!o.camera_modes.empty() && !o.backgrounds.empty(), "draw_scene: no camera modes or backgrounds to draw from");
+  PONY_CHECK(o.still_clip_weight >= 0 && std::isfinite(o.still_clip_weight), "draw_scene: still_clip_weight ",
+             o.still_clip_weight, " is not >= 0");
   Rng rng(sequence_seed);
   Scene s;
   s.seed = sequence_seed;
   s.asset = draw_index(rng, clips_per_asset.size());
   const auto& clips = clips_per_asset[size_t(s.asset)];
   PONY_CHECK(!clips.empty(), "draw_scene: asset ", s.asset, " has no clips");
-  s.clip = clips[size_t(draw_index(rng, clips.size()))];
+  s.clip = clips[draw_clip(rng, clips, o.still_clip_weight)];
   s.clip_seed = rng.next_u64();
   s.clip_offset_ms = rng.uniform(0, 4000);
 
@@ -90,7 +114,8 @@ Scene draw_scene(const SceneOptions& o, const std::vector<std::vector<std::strin
   }
   s.heading_rad = rng.uniform(-M_PI, M_PI);
   s.yaw_rate = rng.uniform(-0.15, 0.15);
-  s.speed = gait_speed(s.clip) * rng.uniform(0.85, 1.15);
+  s.clip_rate = rng.uniform(0.85, 1.15);
+  s.speed = gait_speed(s.clip) * s.clip_rate;
 
   s.background = o.backgrounds[size_t(draw_index(rng, o.backgrounds.size()))];
   for (auto& c : s.background_colour) c = uint8_t(rng.uniform(20, 235));
@@ -103,6 +128,7 @@ Scene draw_scene(const SceneOptions& o, const std::vector<std::vector<std::strin
   s.light_direction = {std::cos(le) * std::sin(la), std::sin(le), std::cos(le) * std::cos(la)};
   s.ambient = draw(rng, o.ambient);
   s.diffuse = std::max(0.0, (1.05 - s.ambient) * rng.uniform(0.85, 1.15));
+  s.coat_seed = rng.next_u64();
   return s;
 }
 
@@ -124,6 +150,12 @@ BodyFrame body_frame(const AnimalRig& rig) {
   b.model_to_body.topRightCorner<3, 1>() = Eigen::Vector3d(-0.5 * (lo.x() + hi.x()), -lo.y(), -0.5 * (lo.z() + hi.z()));
   return b;
 }
+
+double root_speed(const Scene& s, const BodyFrame& body, double ground_speed) {
+  return ground_speed / body.length * s.clip_rate;
+}
+
+double clip_time_ms(const Scene& s, double t) { return s.clip_offset_ms + 1000.0 * t * s.clip_rate; }
 
 double root_heading(const Scene& s, double t) { return s.heading_rad + s.yaw_rate * t; }
 

@@ -103,6 +103,8 @@ struct LoadedAsset {
   BodyFrame body;
   std::vector<float> canonical_rest;
   std::vector<std::string> clips;
+  std::vector<std::string> variants;                         // texture variants (may be empty)
+  std::map<std::string, std::unique_ptr<AnimalRig>> coats;  // rig with each used variant's texture
 };
 
 struct SequencePlan {
@@ -111,7 +113,10 @@ struct SequencePlan {
   std::string name;
   fs::path dir;
   Scene scene;
-  const LoadedAsset* asset = nullptr;
+  LoadedAsset* asset = nullptr;  // not const: its coats are loaded as plans need them
+  const AnimalRig* coat = nullptr;  // asset->rig, or a copy with the drawn texture variant
+  std::string variant;              // empty: the asset's own texture
+  std::string speed_from;           // GroundSpeed::from
   MotionClip clip;
   std::vector<SquareCrop> crops;
   std::unique_ptr<BackgroundCanvas> background;
@@ -150,7 +155,7 @@ struct PosedFrame {
 PosedFrame pose_frame(const SequencePlan& s, const SynthOptions& o, int frame) {
   const double t = frame / o.fps;
   const AnimalRig& rig = s.asset->rig;
-  const auto states = s.clip.sample(s.scene.clip_offset_ms + 1000.0 * t);
+  const auto states = s.clip.sample(clip_time_ms(s.scene, t));
   const auto skin = skinning_matrices(rig, states);
   const auto posed = pose_vertices(rig, skin);
   const auto kps = pose_keypoints(rig, skin);
@@ -218,7 +223,7 @@ void render_and_write(const SequencePlan& s, const SynthOptions& o, int frame) {
   light.ambient = s.scene.ambient;
   light.diffuse = s.scene.diffuse;
   const AnimalRig& rig = s.asset->rig;
-  RenderedFrame r = render_frame(rig, p.world, s.asset->canonical_rest, cam, light, bg, o.spp);
+  RenderedFrame r = render_frame(*s.coat, p.world, s.asset->canonical_rest, cam, light, bg, o.spp);
 
   const MeshRaycaster mesh(p.world.data(), rig.num_vertices(), rig.faces.data(), rig.num_faces());
   const auto vis = keypoint_visibility(mesh, cam, p.keypoints, kKeypointToleranceBodyLengths * s.asset->body.length);
@@ -282,6 +287,15 @@ void parallel_each(int64_t n, Fn&& fn) {
   if (error) std::rethrow_exception(error);
 }
 
+// The images of --backgrounds, or an error that names the option.
+std::vector<fs::path> background_folder(const fs::path& dir) {
+  try {
+    return list_background_images(dir);
+  } catch (const Error& e) {
+    throw_error("pony synth: --backgrounds: ", e.what());
+  }
+}
+
 std::vector<CameraMode> camera_modes(const std::string& s) {
   if (s == "orbit") return {CameraMode::kOrbit};
   if (s == "follow") return {CameraMode::kFollow};
@@ -307,7 +321,9 @@ nlohmann::ordered_json options_json(const SynthOptions& o, const std::string& sp
   j["fov"] = {o.fov_deg.lo, o.fov_deg.hi};
   j["light"] = {o.light.lo, o.light.hi};
   j["background"] = o.background;
+  if (!o.backgrounds.empty()) j["backgrounds"] = o.backgrounds.string();
   j["clips"] = clips;
+  j["still_weight"] = o.still_weight;
   j["spp"] = o.spp;
   j["full_size"] = {o.full_width, o.full_height};
   return j;
@@ -318,8 +334,8 @@ nlohmann::ordered_json options_json(const SynthOptions& o, const std::string& sp
 const std::vector<std::string>& synth_option_names() {
   static const std::vector<std::string> k = {"source", "species", "assets", "test-assets", "sequences",
                                              "test-sequences", "frames", "size", "fps", "seed", "camera", "distance",
-                                             "elevation", "fov", "background", "light", "clips", "spp", "full-size",
-                                             "out", "zeroad-cache"};
+                                             "elevation", "fov", "background", "backgrounds", "light", "clips",
+                                             "still-weight", "spp", "full-size", "out", "zeroad-cache"};
   return k;
 }
 
@@ -351,7 +367,9 @@ SynthOptions synth_options_from_strings(const std::map<std::string, std::string>
     else if (k == "fov") o.fov_deg = parse_range(k, v);
     else if (k == "light") o.light = parse_range(k, v);
     else if (k == "background") o.background = v;
+    else if (k == "backgrounds") o.backgrounds = v;
     else if (k == "clips") o.clips = split_list(v);
+    else if (k == "still-weight") o.still_weight = parse_double(k, v);
     else if (k == "spp") o.spp = parse_int(k, v);
     else if (k == "full-size") {
       const auto wh = split_list(v);
@@ -395,6 +413,13 @@ void validate_synth_options(const SynthOptions& o) {
     PONY_CHECK(fs::is_directory(o.background, ec), "pony synth: --background must be solid, noise, mixed or a directory of images, got '",
                o.background, "'");
   }
+  PONY_CHECK(o.still_weight >= 0 && o.still_weight <= 100, "pony synth: --still-weight ", o.still_weight,
+             " not in [0, 100]");
+  if (!o.backgrounds.empty()) {
+    PONY_CHECK(o.background == "mixed", "pony synth: --backgrounds adds images to --background mixed, but --background is '",
+               o.background, "'");
+    background_folder(o.backgrounds);
+  }
 }
 
 SynthSummary run_synth(const SynthOptions& o) {
@@ -419,7 +444,7 @@ SynthSummary run_synth(const SynthOptions& o) {
   const bool test_reuses_train = test_refs.empty();
   std::vector<std::unique_ptr<LoadedAsset>> assets;
   auto load_all = [&](const std::vector<AssetRef>& refs) {
-    std::vector<const LoadedAsset*> out;
+    std::vector<LoadedAsset*> out;
     for (const auto& r : refs) {
       auto a = std::make_unique<LoadedAsset>();
       a->ref = r;
@@ -429,15 +454,15 @@ SynthSummary run_synth(const SynthOptions& o) {
       a->body = body_frame(a->rig);
       a->canonical_rest = canonical_rest_positions(a->rig);
       a->clips = source->clips(a->ref, clip_requests);
+      a->variants = source->texture_variants(a->ref);
       out.push_back(a.get());
       assets.push_back(std::move(a));
     }
     return out;
   };
-  const std::vector<const LoadedAsset*> split_assets[2] = {load_all(train_refs),
-                                                           test_reuses_train ? std::vector<const LoadedAsset*>{}
-                                                                             : load_all(test_refs)};
-  auto assets_of = [&](int split) -> const std::vector<const LoadedAsset*>& {
+  const std::vector<LoadedAsset*> split_assets[2] = {
+      load_all(train_refs), test_reuses_train ? std::vector<LoadedAsset*>{} : load_all(test_refs)};
+  auto assets_of = [&](int split) -> const std::vector<LoadedAsset*>& {
     return split == 1 && test_reuses_train ? split_assets[0] : split_assets[split];
   };
 
@@ -450,11 +475,16 @@ SynthSummary run_synth(const SynthOptions& o) {
   so.ambient = o.light;
   so.frames = o.frames;
   so.fps = o.fps;
+  so.still_clip_weight = o.still_weight;
   std::vector<fs::path> images;
   if (o.background == "solid") so.backgrounds = {BackgroundKind::kSolid};
   else if (o.background == "noise") so.backgrounds = {BackgroundKind::kNoise};
-  else if (o.background == "mixed") so.backgrounds = {BackgroundKind::kSolid, BackgroundKind::kNoise};
-  else {
+  else if (o.background == "mixed" && o.backgrounds.empty()) so.backgrounds = {BackgroundKind::kSolid, BackgroundKind::kNoise};
+  else if (o.background == "mixed") {
+    images = background_folder(o.backgrounds);
+    so.backgrounds = {BackgroundKind::kSolid, BackgroundKind::kNoise, BackgroundKind::kImage};
+    so.num_background_images = int(images.size());
+  } else {
     images = list_background_images(o.background);
     so.backgrounds = {BackgroundKind::kImage};
     so.num_background_images = int(images.size());
@@ -494,9 +524,20 @@ SynthSummary run_synth(const SynthOptions& o) {
       plans.push_back(std::move(p));
     }
   }
+  // Coats: each sequence's own draw among its asset's variants; each used variant loaded once.
   for (auto& p : plans) {
-    fs::create_directories(p->dir, ec);
-    PONY_CHECK(!ec, "pony synth: cannot create ", p->dir.string(), ": ", ec.message());
+    LoadedAsset& asset = *p->asset;
+    p->coat = &asset.rig;
+    if (asset.variants.empty()) continue;
+    p->variant = asset.variants[size_t(p->scene.coat_seed % asset.variants.size())];
+    auto& coat = asset.coats[p->variant];
+    if (!coat) {
+      coat = std::make_unique<AnimalRig>(asset.rig);
+      coat->texture = source->texture(asset.ref, p->variant);
+      PONY_CHECK(!coat->texture.empty() || coat->uvs.empty(), "pony synth: texture variant '", p->variant, "' of ",
+                 asset.rig.name, " has no image");
+    }
+    p->coat = coat.get();
   }
 
   // Pass 1 per sequence: clip, backdrop, crops.
@@ -505,9 +546,16 @@ SynthSummary run_synth(const SynthOptions& o) {
     p.clip = source->clip(p.asset->rig, p.asset->ref, p.scene.clip, p.scene.clip_seed);
     PONY_CHECK(p.clip.num_bones == p.asset->rig.num_bones() && p.clip.num_frames >= 1, "pony synth: clip '",
                p.scene.clip, "' does not fit asset ", p.asset->rig.name);
+    const GroundSpeed g = source->ground_speed(p.asset->rig, p.asset->ref, p.scene.clip, p.scene.clip_seed, p.clip);
+    p.scene.speed = root_speed(p.scene, p.asset->body, g.speed);
+    p.speed_from = g.from;
     p.background = std::make_unique<BackgroundCanvas>(p.scene, images, o.size);
     plan_crops(p, o);
   });
+  for (auto& p : plans) {
+    fs::create_directories(p->dir, ec);
+    PONY_CHECK(!ec, "pony synth: cannot create ", p->dir.string(), ": ", ec.message());
+  }
 
   // Pass 2 over every frame of every sequence.
   std::vector<FrameJob> jobs;
@@ -548,11 +596,15 @@ SynthSummary run_synth(const SynthOptions& o) {
     for (const auto& p : plans) {
       if (p->split != split) continue;
       clips_used.insert(p->scene.clip);
-      seqs.push_back({{"name", p->name},
-                      {"asset", p->asset->rig.name},
-                      {"clip", p->scene.clip},
-                      {"camera", camera_mode_name(p->scene.camera)},
-                      {"background", background_kind_name(p->scene.background)}});
+      nlohmann::ordered_json q = {{"name", p->name},
+                                  {"asset", p->asset->rig.name},
+                                  {"clip", p->scene.clip},
+                                  {"camera", camera_mode_name(p->scene.camera)},
+                                  {"background", background_kind_name(p->scene.background)}};
+      if (!p->variant.empty()) q["texture_variant"] = p->variant;
+      q["speed_body_lengths_per_s"] = p->scene.speed;
+      q["speed_from"] = p->speed_from;
+      seqs.push_back(std::move(q));
     }
     std::vector<std::string> asset_names;
     for (const auto* a : assets_of(split)) asset_names.push_back(a->rig.name);

@@ -8,7 +8,11 @@
 // _box.txt records that crop in full-frame pixels, approximately the full frame's crop) and
 // writes it. Frames of all sequences render in parallel in the thread pool; each frame is a pure
 // function of its inputs, so the bytes do not depend on the thread count. dataset.json is
-// written last, after every frame is in place.
+// written last, after every frame is in place. Nothing is written before pass 1 has succeeded
+// for every sequence (clips, backdrops and crops), so a bad clip or image leaves no output.
+//
+// Per sequence, dataset.json also records the texture variant drawn for the asset (0 A.D.), the
+// root speed in body lengths per second and where its ground speed came from (asset_source.h).
 #pragma once
 #include <cstdint>
 #include <filesystem>
@@ -31,7 +35,9 @@ struct SynthOptions {
   std::string camera = "mixed";  // orbit | follow | static | mixed
   Range distance{2.2, 3.5}, elevation_deg{3, 30}, fov_deg{20, 40}, light{0.35, 0.65};
   std::string background = "mixed";  // solid | noise | mixed (solid or noise) | a directory of images
-  std::vector<std::string> clips;    // empty = default_clips(source)
+  std::filesystem::path backgrounds;  // with "mixed": adds these images (solid, noise, image equally likely)
+  std::vector<std::string> clips;     // empty = default_clips(source)
+  double still_weight = 1.0 / 3;      // weight of an idle/graze clip against 1 for a locomotion clip
   int spp = 3;                       // supersampling per axis of RGB and mask
   int full_width = 1280, full_height = 720;
   std::filesystem::path out;

@@ -2,5 +2,5 @@
 # dataset written to a temporary directory and checked against independent Embree ray casts, the
 # oracle and the projection of DATA.md; determinism; option errors; crops, cameras, progress.
 pony_add_gtest(test_core_synth
-  SOURCES test_synth_dataset.cpp test_synth_parts.cpp
+  SOURCES test_synth_dataset.cpp test_synth_parts.cpp test_synth_motion.cpp
   LIBS pony_synth)

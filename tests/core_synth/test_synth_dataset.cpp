@@ -6,7 +6,9 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <functional>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -16,6 +18,7 @@
 #include "core/synth/procedural_animal.h"
 #include "core/synth/raycast.h"
 #include "core/synth/synth.h"
+#include "core/zeroad/zeroad_animal.h"
 #include "synth_test_util.h"
 
 namespace {
@@ -171,6 +174,13 @@ TEST_F(SynthDataset, WritesTheLayoutAndDatasetJson) {
   EXPECT_EQ(j["seed"], 7);
   EXPECT_EQ(j["train"]["sequences"].size(), 2u);
   EXPECT_EQ(j["test"]["sequences"].size(), 1u);
+  // Procedural animals move at their gait's ground speed and have one coat each.
+  for (const char* split : {"train", "test"})
+    for (const auto& q : j[split]["sequences"]) {
+      EXPECT_EQ(q["speed_from"], "gait") << q["name"];
+      EXPECT_GE(q["speed_body_lengths_per_s"].get<double>(), 0.0) << q["name"];
+      EXPECT_FALSE(q.contains("texture_variant")) << q["name"];
+    }
   // The held-out animal is not among the training ones.
   for (const auto& a : j["test"]["assets"])
     for (const auto& b : j["train"]["assets"]) EXPECT_NE(a, b);
@@ -376,6 +386,96 @@ TEST(SynthOptions, BadOptionsThrow) {
   EXPECT_THROW(run_synth(synth_options_from_strings(with("out", (tmp.path / "full").string()))), pony::Error);
   EXPECT_TRUE(fs::exists(tmp.path / "full" / "keep.txt"));
   EXPECT_FALSE(fs::exists(tmp.path / "full" / "dataset.json"));
+}
+
+// Many 2-frame 16 px sequences, for tests that look at per-sequence draws in dataset.json.
+std::map<std::string, std::string> many_small(const fs::path& out, int sequences) {
+  auto o = tiny_options(out, "3");
+  o["sequences"] = std::to_string(sequences);
+  o["test-sequences"] = "0";
+  o["frames"] = "2";
+  o["size"] = "16";
+  o["spp"] = "1";
+  return o;
+}
+
+std::string error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const pony::Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SynthOptions, BackgroundsFolderJoinsTheMix) {
+  ScratchDir tmp("backgrounds");
+  fs::create_directories(tmp.path / "empty");
+  fs::create_directories(tmp.path / "photos");
+  for (int k = 0; k < 2; ++k) {
+    cv::Mat img(40 + 10 * k, 60, CV_8UC3, cv::Scalar(30 + 100 * k, 200, 90));
+    cv::circle(img, {20, 20}, 9, cv::Scalar(250, 10, 10), -1);
+    write_image_atomic(tmp.path / "photos" / ("p" + std::to_string(k) + ".png"), img);
+  }
+  auto with = [&](const std::string& dir, const std::string& background = "mixed") {
+    auto o = many_small(tmp.path / "out", 18);
+    o["backgrounds"] = dir;
+    o["background"] = background;
+    return o;
+  };
+  const std::string empty = error_of([&] { synth_options_from_strings(with((tmp.path / "empty").string())); });
+  EXPECT_NE(empty.find("--backgrounds"), std::string::npos) << empty;
+  EXPECT_NE(empty.find("no .png/.jpg images"), std::string::npos) << empty;
+  const std::string missing = error_of([&] { synth_options_from_strings(with((tmp.path / "nowhere").string())); });
+  EXPECT_NE(missing.find("not a directory"), std::string::npos) << missing;
+  const std::string solid = error_of([&] { synth_options_from_strings(with((tmp.path / "photos").string(), "solid")); });
+  EXPECT_NE(solid.find("--background mixed"), std::string::npos) << solid;
+
+  run_synth(synth_options_from_strings(with((tmp.path / "photos").string())));
+  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path / "out" / "dataset.json"));
+  std::map<std::string, int> kinds;
+  for (const auto& q : j["train"]["sequences"]) ++kinds[q["background"].get<std::string>()];
+  EXPECT_EQ(kinds.size(), 3u);  // 18 draws of three equally likely kinds
+  for (const auto& [k, n] : kinds) EXPECT_GE(n, 2) << k;
+  EXPECT_EQ(j["options"]["backgrounds"], (tmp.path / "photos").string());
+
+  // A photo that does not decode fails the run before anything is written.
+  fs::create_directories(tmp.path / "bad");
+  { std::ofstream(tmp.path / "bad" / "broken.png") << "not a png"; }
+  auto bad = with((tmp.path / "bad").string());
+  bad["out"] = (tmp.path / "out_bad").string();
+  const std::string broken = error_of([&] { run_synth(synth_options_from_strings(bad)); });
+  EXPECT_NE(broken.find("broken.png"), std::string::npos) << broken;
+  EXPECT_FALSE(fs::exists(tmp.path / "out_bad" / "train"));
+  EXPECT_FALSE(fs::exists(tmp.path / "out_bad" / "dataset.json"));
+}
+
+// 0 A.D. coats: every sequence draws a texture variant of its asset, recorded in dataset.json,
+// with its ground speed estimated from the paws.
+TEST(SynthZeroAd, SequencesDrawTextureVariants) {
+  const fs::path cache = zeroad_cache_dir();
+  if (!zeroad_cache_ready(cache)) GTEST_SKIP() << "0 A.D. cache missing: run scripts/fetch-0ad";
+  ScratchDir tmp("coats");
+  auto o = many_small(tmp.path / "out", 8);
+  o["source"] = "0ad";
+  o["assets"] = "horse";
+  o.erase("test-assets");
+  o["clips"] = "walk";
+  o["background"] = "solid";
+  o["size"] = "32";
+  run_synth(synth_options_from_strings(o));
+  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path / "out" / "dataset.json"));
+  std::vector<std::string> known;
+  for (const auto& v : zeroad_texture_variants(cache, "horse")) known.push_back(v.first);
+  ASSERT_GE(known.size(), 2u);
+  std::set<std::string> drawn;
+  for (const auto& q : j["train"]["sequences"]) {
+    const std::string v = q.value("texture_variant", "");
+    EXPECT_NE(std::find(known.begin(), known.end(), v), known.end()) << q["name"] << ": '" << v << "'";
+    EXPECT_EQ(q["speed_from"], "paws") << q["name"];
+    drawn.insert(v);
+  }
+  EXPECT_GE(drawn.size(), 3u);  // 8 draws among the horse's coats
 }
 
 }  // namespace

@@ -63,7 +63,9 @@ TEST(PinholeCamera, CropCameraSeesTheFullFramesCrop) {
       const Eigen::Vector2d got = crop.project(world);
       const Eigen::Vector2d expect((fx + 0.5) * 96, (fy + 0.5) * 96);
       worst = std::max(worst, (got - expect).norm());
-      if (fx == 0 && fy == 0) EXPECT_LT((got - expect).norm(), 1e-6);
+      if (fx == 0 && fy == 0) {
+        EXPECT_LT((got - expect).norm(), 1e-6);
+      }
     }
   // Approximately a crop: the tilted image plane moves the crop's corners by a few percent of
   // its side at this off-centre position.

@@ -113,4 +113,28 @@ void Fixture::check_layer(Tape& t, Var out, ParamStore& store, const std::vector
   EXPECT_EQ(checked, 0) << name_ << ": some reference parameter gradients were not compared";
 }
 
+Inputs::Inputs(const Fixture& f, Tape& t) : fixture_(f.name()) {
+  for (const SafeTensorEntry& e : f.file().entries())
+    if (e.name.rfind("in.", 0) == 0) vars_.emplace_back(e.name.substr(3), f.input(t, e.name.substr(3)));
+}
+
+Var Inputs::optional(const std::string& name) const {
+  for (const auto& [n, v] : vars_)
+    if (n == name) return v;
+  return Var{};
+}
+
+Var Inputs::operator[](const std::string& name) const {
+  for (const auto& [n, v] : vars_)
+    if (n == name) return v;
+  ADD_FAILURE() << fixture_ << ": no input in." << name;
+  throw std::runtime_error(fixture_ + ": no input in." + name);
+}
+
+MLPOptions mlp_options(const nlohmann::json& c) {
+  MLPOptions o;
+  o.in = c["cin"], o.out = c["cout"], o.num_layers = c["num_layers"], o.hidden = c["nf"];
+  return o;
+}
+
 }  // namespace pony::golden

@@ -9,14 +9,17 @@
 // own float32 error, whichever is larger (the harmonic embedding of points at |w x| ~ 400 has an
 // argument rounding error of ~1e-5 in any float32 implementation).
 #pragma once
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <map>
 #include <string>
 #include <string_view>
 #include <utility>
 #include <vector>
 
 #include "autodiff/tape.h"
+#include "nn/mlp.h"
 #include "nn/params.h"
 #include "nn/safetensors.h"
 
@@ -63,5 +66,52 @@ class Fixture {
   SafeTensors st_;
   nlohmann::json config_;
 };
+
+// Every "in.<name>" tensor of a fixture as a tape input (Fixture::input), by name, so that a test
+// names only the inputs its forward uses and the gradient check covers all of them.
+class Inputs {
+ public:
+  Inputs(const Fixture& f, Tape& t);
+  // The input `name`; fails the test (and throws) when the fixture has none.
+  Var operator[](const std::string& name) const;
+  // The input `name`, or an empty Var (an absent optional input such as a mask).
+  Var optional(const std::string& name) const;
+  const std::vector<std::pair<std::string, Var>>& all() const { return vars_; }
+
+ private:
+  std::string fixture_;
+  std::vector<std::pair<std::string, Var>> vars_;
+};
+
+// A module built on the root scope of its own store (so its parameter names are the fixture's
+// state_dict names) with the fixture's parameters loaded. make(config, scope, rng) builds it; the
+// rng only fills initial values that load_params then replaces.
+template <class Module>
+struct LoadedModule {
+  template <class Make>
+  LoadedModule(const Fixture& f, Make&& make) : module(std::forward<Make>(make)(f.config(), store.scope(""), rng)) {
+    store.finalize();
+    f.load_params(store);
+  }
+  ParamStore store;
+  Rng rng{1};
+  Module module;
+};
+
+// The standard golden layer test of fixture `name`: the module of make (see LoadedModule), its
+// output forward(tape, module, inputs), then Fixture::check_layer over every input and parameter.
+template <class Make, class Forward>
+void check_module(const std::string& name, Make&& make, Forward&& forward) {
+  SCOPED_TRACE(name);
+  Fixture f(name);
+  using Module = decltype(make(f.config(), std::declval<ParamScope>(), std::declval<Rng&>()));
+  LoadedModule<Module> m(f, std::forward<Make>(make));
+  Tape t;
+  const Inputs in(f, t);
+  f.check_layer(t, forward(t, m.module, in), m.store, in.all());
+}
+
+// MLPOptions of a fixture config with the reference MLP's keys (cin, cout, num_layers, nf).
+MLPOptions mlp_options(const nlohmann::json& config);
 
 }  // namespace pony::golden

@@ -13,53 +13,50 @@
 namespace pony::golden {
 namespace {
 
-MultiheadAttentionOptions mha_options(const nlohmann::json& c) {
+using Json = nlohmann::json;
+
+MultiheadAttention make_mha(const Json& c, ParamScope s, Rng& rng) {
   MultiheadAttentionOptions o;
   o.embed_dim = c["embed_dim"], o.heads = c["heads"], o.bias = c["bias"], o.batch_first = c["batch_first"];
-  return o;
+  return MultiheadAttention(s, o, rng);
+}
+
+// The fixture's key padding mask (in.<name>) when it has one.
+AttentionMasks padding(const Inputs& in, const std::string& name = "key_padding_mask") {
+  AttentionMasks m;
+  m.key_padding_mask = in.optional(name);
+  return m;
 }
 
 TEST(GoldenAttention, SelfAttentionPacked) {
   for (const char* name : {"mha_self", "mha_self_padded", "mha_self_causal"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    ParamStore s;
-    Rng rng(1);
-    MultiheadAttention mha(s.scope(""), mha_options(f.config()), rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var x = f.input(t, "x");
-    const Var mask = f.has("in.key_padding_mask") ? f.input(t, "key_padding_mask") : Var{};
-    f.check_layer(t, mha.forward(t, x, x, x, mask, f.config()["causal"]), s, {{"x", x}});
+    bool causal = false;
+    check_module(
+        name,
+        [&](const Json& c, ParamScope s, Rng& rng) {
+          causal = c["causal"];
+          return make_mha(c, s, rng);
+        },
+        [&](Tape& t, const MultiheadAttention& mha, const Inputs& in) {
+          const Var x = in["x"];
+          return mha.forward(t, x, x, x, in.optional("key_padding_mask"), causal);
+        });
   }
 }
 
 TEST(GoldenAttention, CrossAttentionBatchFirst) {
-  Fixture f("mha_cross");
-  ParamStore s;
-  Rng rng(1);
-  MultiheadAttention mha(s.scope(""), mha_options(f.config()), rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var q = f.input(t, "q"), mem = f.input(t, "mem"), mask = f.input(t, "key_padding_mask");
-  f.check_layer(t, mha.forward(t, q, mem, mem, mask), s, {{"q", q}, {"mem", mem}});
+  check_module("mha_cross", make_mha, [](Tape& t, const MultiheadAttention& mha, const Inputs& in) {
+    return mha.forward(t, in["q"], in["mem"], in["mem"], in["key_padding_mask"]);
+  });
 }
 
 TEST(GoldenAttention, DistinctQueryKeyValueNoBias) {
-  Fixture f("mha_qkv");
-  ParamStore s;
-  Rng rng(1);
-  MultiheadAttention mha(s.scope(""), mha_options(f.config()), rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var q = f.input(t, "q"), k = f.input(t, "k"), v = f.input(t, "v");
-  f.check_layer(t, mha.forward(t, q, k, v), s, {{"q", q}, {"k", k}, {"v", v}});
+  check_module("mha_qkv", make_mha, [](Tape& t, const MultiheadAttention& mha, const Inputs& in) {
+    return mha.forward(t, in["q"], in["k"], in["v"]);
+  });
 }
 
-TransformerLayerOptions layer_options(const nlohmann::json& c) {
+TransformerLayerOptions layer_options(const Json& c) {
   TransformerLayerOptions o;
   o.d_model = c["d_model"], o.heads = c["heads"], o.dim_feedforward = c["dim_feedforward"];
   o.dropout = real(c["dropout"].get<double>());
@@ -70,60 +67,42 @@ TransformerLayerOptions layer_options(const nlohmann::json& c) {
 }
 
 TEST(GoldenAttention, TransformerEncoderLayer) {
-  for (const char* name : {"encoder_layer_gelu", "encoder_layer_relu", "encoder_layer_prenorm"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    ParamStore s;
-    Rng rng(1);
-    TransformerEncoderLayer layer(s.scope(""), layer_options(f.config()), rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var src = f.input(t, "src");
-    AttentionMasks m;
-    if (f.has("in.key_padding_mask")) m.key_padding_mask = f.input(t, "key_padding_mask");
-    f.check_layer(t, layer.forward(t, src, m), s, {{"src", src}});
-  }
+  for (const char* name : {"encoder_layer_gelu", "encoder_layer_relu", "encoder_layer_prenorm"})
+    check_module(
+        name,
+        [](const Json& c, ParamScope s, Rng& rng) { return TransformerEncoderLayer(s, layer_options(c), rng); },
+        [](Tape& t, const TransformerEncoderLayer& layer, const Inputs& in) {
+          return layer.forward(t, in["src"], padding(in));
+        });
 }
 
 TEST(GoldenAttention, TransformerDecoderLayer) {
   for (const char* name : {"decoder_layer_gelu", "decoder_layer_masked"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    ParamStore s;
-    Rng rng(1);
-    TransformerDecoderLayer layer(s.scope(""), layer_options(f.config()), rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var tgt = f.input(t, "tgt"), memory = f.input(t, "memory");
-    AttentionMasks tm, mm;
-    tm.causal = f.config().value("tgt_causal", false);
-    if (f.has("in.memory_key_padding_mask")) mm.key_padding_mask = f.input(t, "memory_key_padding_mask");
-    f.check_layer(t, layer.forward(t, tgt, memory, tm, mm), s, {{"tgt", tgt}, {"memory", memory}});
+    AttentionMasks tgt_masks;
+    check_module(
+        name,
+        [&](const Json& c, ParamScope s, Rng& rng) {
+          tgt_masks.causal = c.value("tgt_causal", false);
+          return TransformerDecoderLayer(s, layer_options(c), rng);
+        },
+        [&](Tape& t, const TransformerDecoderLayer& layer, const Inputs& in) {
+          return layer.forward(t, in["tgt"], in["memory"], tgt_masks, padding(in, "memory_key_padding_mask"));
+        });
   }
 }
 
 TEST(GoldenAttention, TimmViTBlock) {
-  for (const char* name : {"vit_block", "vit_block_artic", "vit_block_padded"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    const auto& c = f.config();
-    ViTBlockOptions o;
-    o.dim = c["dim"], o.heads = c["heads"], o.mlp_hidden = c["mlp_hidden"], o.qkv_bias = c["qkv_bias"];
-    o.proj_bias = c["proj_bias"], o.eps = real(c["eps"].get<double>());
-    o.activation = parse_activation(c["activation"].get<std::string>());
-    ParamStore s;
-    Rng rng(1);
-    ViTBlock block(s.scope(""), o, rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var x = f.input(t, "x");
-    AttentionMasks m;
-    if (f.has("in.key_padding_mask")) m.key_padding_mask = f.input(t, "key_padding_mask");
-    f.check_layer(t, block.forward(t, x, m), s, {{"x", x}});
-  }
+  for (const char* name : {"vit_block", "vit_block_artic", "vit_block_padded"})
+    check_module(
+        name,
+        [](const Json& c, ParamScope s, Rng& rng) {
+          ViTBlockOptions o;
+          o.dim = c["dim"], o.heads = c["heads"], o.mlp_hidden = c["mlp_hidden"], o.qkv_bias = c["qkv_bias"];
+          o.proj_bias = c["proj_bias"], o.eps = real(c["eps"].get<double>());
+          o.activation = parse_activation(c["activation"].get<std::string>());
+          return ViTBlock(s, o, rng);
+        },
+        [](Tape& t, const ViTBlock& block, const Inputs& in) { return block.forward(t, in["x"], padding(in)); });
 }
 
 }  // namespace

@@ -16,64 +16,46 @@
 namespace pony::golden {
 namespace {
 
+using Json = nlohmann::json;
+
+// x -> module.forward(t, x), the shape of most single-input fixtures.
+constexpr auto kForwardX = [](Tape& t, const auto& m, const Inputs& in) { return m.forward(t, in["x"]); };
+
 TEST(GoldenLayers, Linear) {
-  Fixture f("linear");
-  const auto& c = f.config();
-  ParamStore s;
-  Rng rng(1);
-  Linear lin(s.scope(""), c["in_features"], c["out_features"], c["bias"], rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, lin.forward(t, x), s, {{"x", x}});
+  check_module(
+      "linear",
+      [](const Json& c, ParamScope s, Rng& rng) { return Linear(s, c["in_features"], c["out_features"], c["bias"], rng); },
+      kForwardX);
 }
 
 TEST(GoldenLayers, LinearActivations) {
-  for (const char* act : {"relu", "leaky_relu", "gelu", "gelu_tanh", "sigmoid", "tanh"}) {
-    SCOPED_TRACE(act);
-    Fixture f(std::string("linear_") + act);
-    const auto& c = f.config();
-    ASSERT_EQ(c["activation"].get<std::string>(), act);
-    ParamStore s;
-    Rng rng(1);
-    Linear lin(s.scope(""), c["in_features"], c["out_features"], c["bias"], rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var x = f.input(t, "x");
-    f.check_layer(t, lin.forward(t, x, parse_activation(act), real(c["slope"].get<double>())), s, {{"x", x}});
+  for (const std::string act : {"relu", "leaky_relu", "gelu", "gelu_tanh", "sigmoid", "tanh"}) {
+    real slope = 0;
+    check_module(
+        "linear_" + act,
+        [&](const Json& c, ParamScope s, Rng& rng) {
+          EXPECT_EQ(c["activation"].get<std::string>(), act);
+          slope = real(c["slope"].get<double>());
+          return Linear(s, c["in_features"], c["out_features"], c["bias"], rng);
+        },
+        [&](Tape& t, const Linear& lin, const Inputs& in) { return lin.forward(t, in["x"], parse_activation(act), slope); });
   }
 }
 
 TEST(GoldenLayers, MlpRelu) {
-  Fixture f("mlp_relu");
-  const auto& c = f.config();
-  ParamStore s;
-  Rng rng(1);
-  MLPOptions o;
-  o.in = c["cin"], o.out = c["cout"], o.num_layers = c["num_layers"], o.hidden = c["nf"];
-  MLP mlp(s.scope(""), o, rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, mlp.forward(t, x), s, {{"x", x}});
+  check_module(
+      "mlp_relu", [](const Json& c, ParamScope s, Rng& rng) { return MLP(s, mlp_options(c), rng); }, kForwardX);
 }
 
 TEST(GoldenLayers, HarmonicEmbedding) {
-  for (const char* name : {"harmonic", "harmonic_noinput"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    const auto& c = f.config();
-    // PyTorch's frequencies are float32(omega0 * 2^k) = float(omega0) * 2^k, as ours.
-    const HarmonicEmbedding emb{c["freqs"].get<int>(), real(c["omega0"].get<double>()), c["include_input"]};
-    ParamStore s;
-    s.finalize();
-    Tape t;
-    const Var x = f.input(t, "x");
-    f.check_layer(t, emb.forward(x), s, {{"x", x}});
-  }
+  for (const char* name : {"harmonic", "harmonic_noinput"})
+    check_module(
+        name,
+        [](const Json& c, ParamScope, Rng&) {
+          // PyTorch's frequencies are float32(omega0 * 2^k) = float(omega0) * 2^k, as ours.
+          return HarmonicEmbedding{c["freqs"].get<int>(), real(c["omega0"].get<double>()), c["include_input"]};
+        },
+        [](Tape&, const HarmonicEmbedding& emb, const Inputs& in) { return emb.forward(in["x"]); });
 }
 
 TEST(GoldenLayers, SinusoidalEncoding) {
@@ -85,118 +67,68 @@ TEST(GoldenLayers, SinusoidalEncoding) {
   EXPECT_LE(rel_err(pe, f["f64.out"], "sinusoidal f64"), 1e-7);
 }
 
-CoordMLPOptions coord_options(const nlohmann::json& c) {
+CoordMLP make_coord_mlp(const Json& c, ParamScope s, Rng& rng) {
   CoordMLPOptions o;
   o.in = c["cin"], o.out = c["cout"], o.num_layers = c["num_layers"], o.hidden = c["nf"];
   o.harmonics = c["harmonics"], o.base_freq = real(c["omega0"].get<double>()), o.concat_input = true;
   o.feat_dim = c["extra_dim"], o.symmetrize = c["symmetrize"];
-  return o;
+  return CoordMLP(s, o, rng);
 }
 
-TEST(GoldenLayers, CoordMlpSdf) {
-  Fixture f("coordmlp_sdf");
-  ParamStore s;
-  Rng rng(1);
-  CoordMLP sdf(s.scope(""), coord_options(f.config()), rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, sdf.forward(t, x), s, {{"x", x}});
-}
+TEST(GoldenLayers, CoordMlpSdf) { check_module("coordmlp_sdf", make_coord_mlp, kForwardX); }
 
 // The Eikonal term through the Dual forward, against PyTorch's double backward.
 TEST(GoldenLayers, CoordMlpSdfEikonal) {
   Fixture f("coordmlp_sdf");
-  ParamStore s;
-  Rng rng(1);
-  CoordMLP sdf(s.scope(""), coord_options(f.config()), rng);
-  s.finalize();
-  f.load_params(s);
+  LoadedModule<CoordMLP> sdf(f, make_coord_mlp);
   Tape t;
-  const Dual y = sdf.forward(t, dual_seed(t.constant(f["in.x"])));
+  const Dual y = sdf.module.forward(t, dual_seed(t.constant(f["in.x"])));
   f.check(y.value.value(), "out", kForwardTol);
   f.check(dual_gradient(y).value(), "eik.grad_x", kGradTol);
   const Var loss = eikonal_loss(y);
   f.check(Tensor(Shape{1}, loss.value().values()), "eik.loss", kForwardTol);
-  s.zero_grad();
+  sdf.store.zero_grad();
   t.backward(loss);
-  for (const Param& p : s) f.check(p.grad_tensor(), "eik.grad.param." + p.name(), kGradTol);
+  for (const Param& p : sdf.store) f.check(p.grad_tensor(), "eik.grad.param." + p.name(), kGradTol);
 }
 
 TEST(GoldenLayers, CoordMlpWithFeature) {
-  Fixture f("coordmlp_feat");
-  ParamStore s;
-  Rng rng(1);
-  CoordMLP net(s.scope(""), coord_options(f.config()), rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x"), feat = f.input(t, "feat");
-  f.check_layer(t, net.forward(t, x, feat), s, {{"x", x}, {"feat", feat}});
+  check_module("coordmlp_feat", make_coord_mlp,
+               [](Tape& t, const CoordMLP& net, const Inputs& in) { return net.forward(t, in["x"], in["feat"]); });
 }
 
-TEST(GoldenLayers, LayerNorm) {
-  Fixture f("layernorm");
-  ParamStore s;
-  LayerNorm ln(s.scope(""), f.config()["dim"], real(f.config()["eps"].get<double>()));
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, ln.forward(t, x), s, {{"x", x}});
+LayerNorm make_layer_norm(const Json& c, ParamScope s, Rng&) {
+  return LayerNorm(s, c["dim"], real(c["eps"].get<double>()));
 }
+
+TEST(GoldenLayers, LayerNorm) { check_module("layernorm", make_layer_norm, kForwardX); }
 
 TEST(GoldenLayers, LayerNormOfResidualSum) {
-  Fixture f("layernorm_residual");
-  ParamStore s;
-  LayerNorm ln(s.scope(""), f.config()["dim"], real(f.config()["eps"].get<double>()));
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x"), r = f.input(t, "r");
-  f.check_layer(t, ln.forward(t, x, r), s, {{"x", x}, {"r", r}});
+  check_module("layernorm_residual", make_layer_norm,
+               [](Tape& t, const LayerNorm& ln, const Inputs& in) { return ln.forward(t, in["x"], in["r"]); });
 }
 
 TEST(GoldenLayers, GroupNorm) {
-  Fixture f("groupnorm");
-  const auto& c = f.config();
-  ParamStore s;
-  GroupNorm gn(s.scope(""), c["groups"], c["channels"], real(c["eps"].get<double>()));
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, gn.forward(t, x), s, {{"x", x}});
+  check_module(
+      "groupnorm",
+      [](const Json& c, ParamScope s, Rng&) { return GroupNorm(s, c["groups"], c["channels"], real(c["eps"].get<double>())); },
+      kForwardX);
 }
 
 TEST(GoldenLayers, Conv2d) {
-  Fixture f("conv2d");
-  const auto& c = f.config();
-  ParamStore s;
-  Rng rng(1);
-  Conv2d conv(s.scope(""), c["cin"], c["cout"], c["kernel"], c["stride"], c["padding"], c["bias"], rng);
-  s.finalize();
-  f.load_params(s);
-  Tape t;
-  const Var x = f.input(t, "x");
-  f.check_layer(t, conv.forward(t, x), s, {{"x", x}});
+  check_module(
+      "conv2d",
+      [](const Json& c, ParamScope s, Rng& rng) {
+        return Conv2d(s, c["cin"], c["cout"], c["kernel"], c["stride"], c["padding"], c["bias"], rng);
+      },
+      kForwardX);
 }
 
 TEST(GoldenLayers, Encoder32) {
-  for (const char* name : {"encoder32_pose", "encoder32_feat"}) {
-    SCOPED_TRACE(name);
-    Fixture f(name);
-    const auto& c = f.config();
-    ParamStore s;
-    Rng rng(1);
-    Encoder32 enc(s.scope(""), c["cin"], c["cout"], c["nf"], rng);
-    s.finalize();
-    f.load_params(s);
-    Tape t;
-    const Var x = f.input(t, "x");
-    f.check_layer(t, enc.forward(t, x), s, {{"x", x}});
-  }
+  for (const char* name : {"encoder32_pose", "encoder32_feat"})
+    check_module(
+        name, [](const Json& c, ParamScope s, Rng& rng) { return Encoder32(s, c["cin"], c["cout"], c["nf"], rng); },
+        kForwardX);
 }
 
 }  // namespace

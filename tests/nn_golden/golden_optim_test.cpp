@@ -17,13 +17,9 @@ namespace {
 void run_adam(const std::string& name) {
   Fixture f(name);
   const auto& c = f.config();
-  ParamStore s;
-  Rng rng(1);
-  MLPOptions o;
-  o.in = c["cin"], o.out = c["cout"], o.num_layers = c["num_layers"], o.hidden = c["nf"];
-  MLP mlp(s.scope(""), o, rng);
-  s.finalize();
-  f.load_params(s);
+  LoadedModule<MLP> net(f, [](const nlohmann::json& cfg, ParamScope s, Rng& rng) { return MLP(s, mlp_options(cfg), rng); });
+  ParamStore& s = net.store;
+  const MLP& mlp = net.module;
   std::unique_ptr<Adam> opt;
   if (c["optimizer"] == "adam") {
     AdamOptions a;
