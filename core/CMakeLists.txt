@@ -1,4 +1,4 @@
-# core: Ponymation itself. config/ (RunConfig and presets), data/ (dataset format, animal rigs, loader), zeroad/ (0 A.D. asset
+# core: Ponymation itself. config/ (RunConfig and presets), data/ (dataset format, animal rigs, loader), features/ (ViT features and PCA feat16), zeroad/ (0 A.D. asset
 # readers), synth/ (procedural animals, the synthetic video renderer), prep/ (real-video
 # preprocessing), model/ (the model parts as tape ops, both precisions); later train/, infer/, eval/.
 # Data code does not differentiate anything, so these libraries are built once, in float, and
@@ -30,6 +30,7 @@ endfunction()
 
 add_subdirectory(config)
 add_subdirectory(data)
+add_subdirectory(features)
 add_subdirectory(zeroad)
 add_subdirectory(synth)
 add_subdirectory(prep)

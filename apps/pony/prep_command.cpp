@@ -40,12 +40,13 @@ void print_help() {
       "  --min-length N    drop segments shorter than N frames (default 10)\n"
       "  --margin FRAC     square crop = box side * (1 + 2 FRAC), centred (default 0.1)\n"
       "  --species NAME    written to dataset.json\n"
-      "  --weights W       ViT weights for _feat16.png: not built yet (an error for now)\n"
+      "  --weights W       DINO ViT weights (safetensors, timm names): writes <id>_feat16.png, the\n"
+      "                    PCA-16 of the last block's keys fitted on the crops' foreground patches\n"
       "  --quiet           no progress lines\n"
       "Frames where another instance's mask reaches into the instance's box (grown by 10 %%) are\n"
       "dropped; a dropped frame ends a segment. Crops past the frame border are zero-padded and\n"
       "_box.txt keeps the true crop: frame_id x0 y0 w h full_w full_h sharpness, where sharpness\n"
-      "is the variance of the Laplacian of the grey crop. No _feat16.png is written.\n");
+      "is the variance of the Laplacian of the grey crop. Without --weights no _feat16.png is written.\n");
 }
 
 double get_double(const Args& args, const std::string& name, double fallback) {

@@ -2,5 +2,5 @@
 # preprocessing: overlap and low-motion filtering, smoothed square crops).
 pony_core_add_library(prep
   SOURCES video_reader.cpp mask_reader.cpp tracks.cpp box_smoother.cpp motion_filter.cpp crop.cpp prep.cpp
-  DEPS pony_data
+  DEPS pony_data pony_features
   PUBLIC_LIBS opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio opencv_video)

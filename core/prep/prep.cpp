@@ -12,6 +12,7 @@
 
 #include "autodiff/error.h"
 #include "core/data/dataset_format.h"
+#include "core/features/vit_features.h"
 #include "core/prep/crop.h"
 #include "core/prep/mask_reader.h"
 #include "core/prep/motion_filter.h"
@@ -22,9 +23,8 @@ namespace pony::data {
 namespace {
 
 void check_options(const PrepOptions& o) {
-  PONY_CHECK(o.weights.empty(), "prep: --weights ", o.weights.string(),
-             ": feature extraction from ViT weights is not built yet; run without --weights (no _feat16.png is "
-             "written, dataset.json says feature \"none\")");
+  PONY_CHECK(o.weights.empty() || std::filesystem::is_regular_file(o.weights), "prep: --weights ",
+             o.weights.string(), " does not exist");
   PONY_CHECK(!o.video.empty(), "prep: no video given (--video)");
   PONY_CHECK(!o.masks.empty(), "prep: no mask folder given (--masks)");
   PONY_CHECK(!o.out.empty(), "prep: no output dataset folder given (--out)");
@@ -213,6 +213,31 @@ PrepSummary run_prep(const PrepOptions& o) {
     progress.finish();
   }
 
+  // Features (--weights): PCA-16 of the ViT keys over the foreground patches of every crop written,
+  // into the staging folder, so that a failure here leaves the dataset untouched.
+  if (!o.weights.empty() && summary.frames_written > 0) {
+    auto model = load_pretrained_vit(o.weights.string());
+    std::vector<features::Feat16Job> fjobs;
+    for (const auto& is : summary.instances)
+      for (const auto& seq : is.sequences)
+        for (const auto& e : std::filesystem::directory_iterator(staging.dir / seq.name)) {
+          const std::string n = e.path().filename().string();
+          if (n.size() <= 8 || n.compare(n.size() - 8, 8, "_rgb.png") != 0) continue;
+          const std::string stem = (e.path().parent_path() / n.substr(0, n.size() - 8)).string();
+          fjobs.push_back({e.path(), stem + "_mask.png", stem + "_feat16.png"});
+        }
+    std::sort(fjobs.begin(), fjobs.end(), [](const auto& a, const auto& b) { return a.image < b.image; });
+    Progress progress("prep: features", int64_t(fjobs.size()), "crops", o.progress);
+    features::Feat16Options fo;
+    fo.size = o.size;
+    fo.on_image = [&](size_t, size_t, bool first_pass) {
+      if (first_pass) progress.tick();
+    };
+    const features::Pca pca = features::write_feat16(*model, fjobs, fo);
+    progress.finish();
+    summary.feature_patches = pca.fitted_patches;
+  }
+
   // Commit: move the complete sequences into place, then dataset.json.
   std::filesystem::create_directories(summary.split_dir);
   for (const auto& is : summary.instances) {
@@ -228,7 +253,7 @@ PrepSummary run_prep(const PrepOptions& o) {
   DatasetInfo info;
   info.species = o.species;
   info.source = "video";
-  info.feature = "none";
+  info.feature = o.weights.empty() ? "none" : "dino-pca16";
   info.image_size = o.size;
   info.fps = summary.fps;
   nlohmann::ordered_json extra;
@@ -240,6 +265,10 @@ PrepSummary run_prep(const PrepOptions& o) {
                    {"margin", o.margin},
                    {"min_length", o.min_length},
                    {"sharpness", "variance of the Laplacian of the grey crop"}};
+  if (!o.weights.empty())
+    extra["prep"]["features"] = {{"weights", o.weights.filename().string()},
+                                 {"pca", "16 components of the last block's L2-normalised keys, fitted on the "
+                                         "foreground patches of every crop of this run; background patches 0"}};
   info.extra_json = extra.dump();
   write_text_atomic(info_path, dataset_info_to_json(info));
   return summary;
@@ -266,8 +295,11 @@ std::string format_summary(const PrepSummary& s) {
     sequences += is.sequences.size();
   }
   out << "wrote " << sequences << " sequences, " << s.frames_written << " frames to " << s.split_dir.string() << "\n";
-  out << "no _feat16.png written (feature extraction from ViT weights is not built yet; dataset.json says feature "
-         "\"none\"); _box.txt sharpness = variance of the Laplacian of the grey crop\n";
+  if (s.feature_patches > 0)
+    out << "_feat16.png: PCA-16 of the ViT keys, fitted on " << s.feature_patches << " foreground patches\n";
+  else
+    out << "no _feat16.png written (no --weights; dataset.json says feature \"none\")\n";
+  out << "_box.txt sharpness = variance of the Laplacian of the grey crop\n";
   return out.str();
 }
 

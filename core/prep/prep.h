@@ -11,8 +11,9 @@
 //      size x size: <id>_rgb.png, <id>_mask.png, <id>_box.txt, with <id> the zero-padded video
 //      frame index, into <out>/<split>/<name>_<instance>_<segment>/ (segment 000, 001, ...).
 //
-// No _feat16.png is written (features from ViT weights are not built yet; dataset.json says
-// feature "none"). All input checks happen in step 1, before anything is written; the sequences
+// With ViT weights (--weights), <id>_feat16.png holds the PCA-16 of the ViT keys fitted on the
+// foreground patches of every crop of the run (core/features/vit_features.h; dataset.json says
+// feature "dino-pca16"); without, no _feat16.png is written (feature "none"). All input checks happen in step 1, before anything is written; the sequences
 // are written under <out>/.prep-<name>-<split>.tmp/ and renamed into place only when all are
 // complete, and dataset.json is written atomically last, so a failure leaves no partial
 // sequence behind. Sequence folders of the same name from an earlier run are replaced.
@@ -37,7 +38,7 @@ struct PrepOptions {
   int smooth = 5;               // box smoothing window, frames (1: none)
   int min_length = 10;          // shortest segment written, frames
   double margin = 0.1;          // crop margin, fraction of the box side on each side
-  std::filesystem::path weights;  // ViT weights for _feat16.png: not supported yet (error)
+  std::filesystem::path weights;  // ViT weights (safetensors, timm names) for _feat16.png; empty: none
   OverlapRule overlap;
   int flow_max_side = 640;      // flow resolution cap, see motion_filter.h
   Progress::Mode progress = Progress::Mode::kAuto;
@@ -62,6 +63,7 @@ struct PrepSummary {
   std::vector<InstanceSummary> instances;
   std::filesystem::path split_dir;
   int64_t frames_written = 0;
+  int64_t feature_patches = 0;  // foreground patches the feature PCA was fitted on (0: no features)
 };
 
 // Throws pony::Error naming the file for bad input (missing or unreadable video or masks, mask

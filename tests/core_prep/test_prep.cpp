@@ -15,6 +15,9 @@
 #include "autodiff/error.h"
 #include "core/data/dataset_format.h"
 #include "core/prep/prep.h"
+#include "nn/params.h"
+#include "nn/safetensors.h"
+#include "nn/vit.h"
 #include "scene.h"
 
 namespace fs = std::filesystem;
@@ -258,11 +261,70 @@ TEST_F(PrepTest, MinMotionZeroKeepsTheStaticStretch) {
   EXPECT_EQ(s.instances[1].plan.dropped_motion, 0);
 }
 
-TEST_F(PrepTest, WeightsAreNotSupportedYet) {
-  PrepOptions o = options("out_weights");
-  o.weights = root_ / "vit.safetensors";
-  EXPECT_NE(error_of(o).find("not built yet"), std::string::npos);
+TEST_F(PrepTest, MissingWeightsFileIsAnErrorNamingIt) {
+  PrepOptions o = options("out_weights_missing");
+  o.weights = root_ / "no_such_vit.safetensors";
+  EXPECT_NE(error_of(o).find("no_such_vit.safetensors"), std::string::npos);
   expect_nothing_written(o.out);
+}
+
+// A small random ViT (timm names) written the way a converted DINO checkpoint would be.
+fs::path write_small_vit(const fs::path& path) {
+  pony::ViTOptions vo;
+  vo.depth = 1;
+  vo.dim = 32;
+  vo.heads = 2;
+  vo.mlp_hidden = 64;
+  vo.pos_grid = 4;
+  pony::ParamStore store;
+  pony::Rng rng(5);
+  pony::ViT vit(store.scope(""), vo, rng);
+  store.finalize();
+  pony::SafeTensorsWriter w;
+  for (const auto& p : store) w.add(p.name(), p.shape(), p.values());
+  w.set_metadata("num_heads", "2");
+  w.write(path.string());
+  return path;
+}
+
+TEST_F(PrepTest, WeightsWriteFeat16OfEveryCrop) {
+  PrepOptions o = options("out_weights");
+  o.size = 64;  // 8x8 tokens
+  o.weights = write_small_vit(root_ / "small_vit.safetensors");
+  const PrepSummary summary = run_prep(o);
+  EXPECT_GT(summary.feature_patches, 0);
+  const auto seqs = read_output(o.out / "train");
+  ASSERT_FALSE(seqs.empty());
+  int frames = 0, foreground = 0, background = 0;
+  for (const auto& seq : seqs)
+    for (size_t i = 0; i < seq.rgb.size(); ++i) {
+      const std::string stem = seq.rgb[i].string().substr(0, seq.rgb[i].string().size() - 8);
+      const cv::Mat tiles = read_image_rgb(stem + "_feat16.png");
+      ASSERT_EQ(tiles.rows, 8) << stem;
+      ASSERT_EQ(tiles.cols, 6 * 8) << stem;
+      const std::vector<float> t = decode_feat16_targets(tiles);
+      for (int p = 0; p < 64; ++p) {
+        double norm2 = 0;
+        for (int c = 0; c < 16; ++c) {
+          const double f = double(t[size_t(p * 16 + c)]) * 255.0 / 127.0 - 1.0;
+          norm2 += f * f;
+        }
+        // Foreground patches are unit vectors (up to the 1/127 quantisation); background is 0.
+        if (norm2 > 0.5) {
+          EXPECT_NEAR(std::sqrt(norm2), 1.0, 0.03) << stem << " patch " << p;
+          ++foreground;
+        } else {
+          EXPECT_LT(norm2, 1e-3) << stem << " patch " << p;
+          ++background;
+        }
+      }
+      ++frames;
+    }
+  EXPECT_EQ(frames, summary.frames_written);
+  EXPECT_GT(foreground, 0);
+  EXPECT_GT(background, 0);
+  std::ifstream in(o.out / "dataset.json");
+  EXPECT_EQ(nlohmann::json::parse(in).at("feature"), "dino-pca16");
 }
 
 TEST_F(PrepTest, MissingInputsNameTheFile) {
