@@ -17,7 +17,7 @@ endforeach()
 include(${CMAKE_CURRENT_SOURCE_DIR}/geometry.cmake)
 pony_add_library(render
   SOURCES camera.cpp raster_backend.cpp opencl_runtime.cpp raster_setup.cpp raster_cpu.cpp rasterize.cpp
-          interpolate.cpp silhouette.cpp shading.cpp test_meshes.cpp bench_raster.cpp ${PONY_RENDER_KERNEL_HEADERS}
+          interpolate.cpp silhouette.cpp shading.cpp test_meshes.cpp bench_raster.cpp antialias.cpp downsample.cpp ${PONY_RENDER_KERNEL_HEADERS}
           ${PONY_GEOMETRY_SOURCES}
   DEPS autodiff
   PUBLIC_LIBS OpenCL::OpenCL)
@@ -28,7 +28,7 @@ endforeach()
 set_source_files_properties(raster_setup.cpp raster_cpu.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # Gradient-check cases of the render ops: double precision only.
-add_library(pony_render_cases STATIC cases/render_cases.cpp)
+add_library(pony_render_cases STATIC cases/render_cases.cpp cases/antialias_cases.cpp)
 target_link_libraries(pony_render_cases PUBLIC pony_render_f64 pony_autodiff_cases)
 if(PONY_NATIVE)
   target_compile_options(pony_render_cases PRIVATE -march=native)

@@ -138,6 +138,27 @@ inline SoftEval soft_eval(const real* fr, real Xn, real Yn, real inv_sigma, real
 }
 
 
+// The conservative pre-test of silhouette.cl: false only when the pixel lies more than the cull
+// radius outside one of the face's edge lines (so soft_eval would not use it either).
+struct NearTest {
+  real po, pb[3], pc[3], pt[3];
+  NearTest(const real* fr, real rr) : po(fr[15]) {
+    for (int k = 0; k < 3; ++k) {
+      const real ey = fr[5 * k + 3], il = fr[5 * k + 4];
+      pb[k] = -po * ey;
+      pc[k] = po * ey * fr[5 * k + 0];
+      pt[k] = il > real(0) ? -(rr * real(1.01) / std::sqrt(il) + real(1e-7)) : -std::numeric_limits<real>::infinity();
+    }
+  }
+  // Per row: the parts that do not depend on x.
+  void row(const real* fr, real Yn, real pa[3]) const {
+    for (int k = 0; k < 3; ++k) pa[k] = po * fr[5 * k + 2] * (Yn - fr[5 * k + 1]) + pc[k];
+  }
+  bool near(const real pa[3], real Xn) const {
+    return pa[0] + pb[0] * Xn >= pt[0] && pa[1] + pb[1] * Xn >= pt[1] && pa[2] + pb[2] * Xn >= pt[2];
+  }
+};
+
 template <class Body>
 void for_tiles(int views, const TileGrid& g, Body&& body) {
   ThreadPool::global().parallel_for(0, int64_t(views) * g.tiles(), 4, [&](int64_t b, int64_t e) {
@@ -153,6 +174,7 @@ void rasterize_tiles_cpu(const RasterKernelArgs& a) {
 
 void silhouette_fwd_cpu(const SoftKernelArgs& a, real* alpha, real* trans) {
   const TileGrid& g = a.grid;
+  const real rr = std::sqrt(a.r2);
   for_tiles(a.views, g, [&](int view, int tile) {
     const int tx0 = (tile % g.tiles_x) * kTile, ty0 = (tile / g.tiles_x) * kTile;
     real acc[kTile][L];
@@ -167,9 +189,13 @@ void silhouette_fwd_cpu(const SoftKernelArgs& a, real* alpha, real* trans) {
       const int c0 = std::max(fi[0], tx0) - tx0, c1 = std::min(fi[1], tx0 + kTile - 1) - tx0;
       const int r0 = std::max(fi[2], ty0) - ty0, r1 = std::min(fi[3], ty0 + kTile - 1) - ty0;
       const real* fr = a.face_s + (int64_t(view) * a.F + f) * kSoftFaceReals;
+      const NearTest nt(fr, rr);
       for (int r = r0; r <= r1; ++r) {
         const real Yn = real(2 * (ty0 + r) + 1) / real(g.height) - real(1);
+        real pa[3];
+        nt.row(fr, Yn, pa);
         for (int l = c0; l <= c1; ++l) {
+          if (!nt.near(pa, Xn[l])) continue;
           const SoftEval s = soft_eval(fr, Xn[l], Yn, a.inv_sigma, a.r2);
           if (!s.use) continue;
           // sigmoid(-x) from one exp(-|x|), which never overflows.
@@ -189,6 +215,7 @@ void silhouette_fwd_cpu(const SoftKernelArgs& a, real* alpha, real* trans) {
 
 void silhouette_bwd_cpu(const SoftKernelArgs& a, const real* grad_alpha, const real* trans, real* entry_grad) {
   const TileGrid& g = a.grid;
+  const real rr = std::sqrt(a.r2);
   for_tiles(a.views, g, [&](int view, int tile) {
     const int tx0 = (tile % g.tiles_x) * kTile, ty0 = (tile / g.tiles_x) * kTile;
     real G[kTile][L];
@@ -209,10 +236,14 @@ void silhouette_bwd_cpu(const SoftKernelArgs& a, const real* grad_alpha, const r
       const int c0 = std::max(fi[0], tx0) - tx0, c1 = std::min(fi[1], tx0 + kTile - 1) - tx0;
       const int r0 = std::max(fi[2], ty0) - ty0, r1 = std::min(fi[3], ty0 + kTile - 1) - ty0;
       const real* fr = a.face_s + (int64_t(view) * a.F + f) * kSoftFaceReals;
+      const NearTest nt(fr, rr);
       real acc[6][L] = {};
       for (int r = r0; r <= r1; ++r) {
         const real Yn = real(2 * (ty0 + r) + 1) / real(g.height) - real(1);
+        real pa[3];
+        nt.row(fr, Yn, pa);
         for (int l = c0; l <= c1; ++l) {
+          if (G[r][l] == 0 || !nt.near(pa, Xn[l])) continue;
           const SoftEval s = soft_eval(fr, Xn[l], Yn, a.inv_sigma, a.r2);
           if (!s.use || G[r][l] == 0) continue;
           const real e = std::exp(-std::abs(s.x)), inv = real(1) / (real(1) + e);

@@ -6,5 +6,7 @@
 PONY_NS_BEGIN
 
 void register_render_cases(GradcheckRegistry& r);
+// antialias and the MSAA resampling ops (render/cases/antialias_cases.cpp); called by the above.
+void register_antialias_cases(GradcheckRegistry& r);
 
 PONY_NS_END

@@ -506,6 +506,7 @@ void register_render_cases(GradcheckRegistry& r) {
   add_silhouette_cases(r);
   add_deferred_cases(r);
   add_pipeline_cases(r);
+  register_antialias_cases(r);
 }
 
 PONY_NS_END

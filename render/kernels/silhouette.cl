@@ -14,6 +14,11 @@
 // serially, so the result is the same bits run to run.
 // Rows are processed as two halves of 8 lanes, skipping halves outside the face's box and rows
 // where no lane is in range: faces are a few pixels wide, so this halves the wasted lanes.
+// Before the distances, a half-row is also skipped when every lane lies farther than the cull
+// radius outside one of the face's edge lines (signed distance o cr_k / |e_k| < -r, tested with
+// 1% slack): the distance to the triangle is at least that, so those lanes fail the exact test
+// anyway and the results are unchanged; it drops the corners of the bounding box (a fifth of
+// the half-rows of raster_fwd_bwd_256).
 
 // Squared distance to edge k and what the backward needs: the offset p - q and t.
 #define EDGE(k)                                                                              \
@@ -40,6 +45,14 @@
   const int c0 = max(fi[0], tx0) - tx0, c1 = min(fi[1], tx0 + TILE - 1) - tx0;               \
   const int r0 = max(fi[2], ty0) - ty0, r1 = min(fi[3], ty0 + TILE - 1) - ty0;               \
   __global const real* fr = face_s + (view * F + f) * SOFT_FACE_REALS;                       \
+  const real po = fr[15];                                                                    \
+  real pb[3], pc[3], pt[3];                                                                  \
+  for (int k = 0; k < 3; ++k) {                                                              \
+    const real ex = fr[5 * k + 2], ey = fr[5 * k + 3], il = fr[5 * k + 4];                   \
+    pb[k] = -po * ey;                                                                        \
+    pc[k] = po * ey * fr[5 * k + 0];                                                         \
+    pt[k] = il > (real)0 ? -(rr * (real)1.01 / sqrt(il) + (real)1e-7) : -INFINITY;           \
+  }                                                                                          \
   for (int h = 0; h < 2; ++h) {                                                              \
     if (c0 > c1 || r0 > r1 || c1 < 8 * h || c0 > 8 * h + 7) continue;                        \
     const real8 lane = lane8 + (real)(8 * h);                                                \
@@ -47,6 +60,12 @@
     const mask8 colm = (lane >= (real)c0) & (lane <= (real)c1);                              \
     for (int r = r0; r <= r1; ++r) {                                                         \
       const real Yn = (real)(2 * (ty0 + r) + 1) / (real)H - (real)1;                         \
+      const real pa0 = po * fr[2] * (Yn - fr[1]) + pc[0];                                    \
+      const real pa1 = po * fr[7] * (Yn - fr[6]) + pc[1];                                    \
+      const real pa2 = po * fr[12] * (Yn - fr[11]) + pc[2];                                  \
+      const mask8 nearm = colm & (pa0 + pb[0] * Xn >= pt[0]) & (pa1 + pb[1] * Xn >= pt[1]) &   \
+                         (pa2 + pb[2] * Xn >= pt[2]);                                        \
+      if (!any(nearm)) continue;                                                             \
       SOFT_COMMON                                                                            \
       if (!any(m)) continue;                                                                 \
       const real8 x = select(-d2, d2, inside) * inv_sigma;                                   \
@@ -65,6 +84,7 @@ __kernel void silhouette_fwd(__global const real* face_s, __global const int* fa
   const int view = gid / tiles_per_view, tile = gid % tiles_per_view;
   const int tx0 = (tile % tiles_x) * TILE, ty0 = (tile / tiles_x) * TILE;
   const real8 lane8 = (real8)(0, 1, 2, 3, 4, 5, 6, 7);
+  const real rr = sqrt(r2);
   real8 acc[2 * TILE];
   for (int r = 0; r < 2 * TILE; ++r) acc[r] = (real8)(1);
   const int e0 = bin_off[gid], e1 = bin_off[gid + 1];
@@ -99,6 +119,7 @@ __kernel void silhouette_bwd(__global const real* face_s, __global const int* fa
   const int view = gid / tiles_per_view, tile = gid % tiles_per_view;
   const int tx0 = (tile % tiles_x) * TILE, ty0 = (tile / tiles_x) * TILE;
   const real8 lane8 = (real8)(0, 1, 2, 3, 4, 5, 6, 7);
+  const real rr = sqrt(r2);
   // G = dL/dalpha * T per pixel, zero outside the image.
   real8 G[2 * TILE];
   for (int r = 0; r < TILE; ++r) {
