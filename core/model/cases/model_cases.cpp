@@ -38,6 +38,7 @@ void add_viewpoint_cases(GradcheckRegistry& r) {
 // Each part's case file defines its add_*_cases (declared in model_cases.h) and adds one line here.
 void register_model_cases(GradcheckRegistry& r) {
   add_viewpoint_cases(r);
+  add_shape_cases(r);
 }
 
 PONY_NS_END
