@@ -39,6 +39,7 @@ void add_viewpoint_cases(GradcheckRegistry& r) {
 void register_model_cases(GradcheckRegistry& r) {
   add_viewpoint_cases(r);
   add_shape_cases(r);
+  add_loss_cases(r);
 }
 
 PONY_NS_END

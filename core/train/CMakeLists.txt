@@ -1,0 +1,6 @@
+# core/train: what `pony train` runs on: FrameBatch stacking, the run directory (config, log,
+# checkpoints with checksummed sidecars, plots, vis) and the generic phase driver. Float only.
+pony_core_add_library(train
+  SOURCES stack_clips.cpp run_dir.cpp checkpoints.cpp loss_plot.cpp image_grid.cpp phase_driver.cpp
+  DEPS pony_model pony_data pony_config pony_nn
+  PUBLIC_LIBS opencv_core opencv_imgproc nlohmann_json::nlohmann_json)
