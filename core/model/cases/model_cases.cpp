@@ -40,6 +40,7 @@ void register_model_cases(GradcheckRegistry& r) {
   add_viewpoint_cases(r);
   add_shape_cases(r);
   add_loss_cases(r);
+  add_image_cases(r);
 }
 
 PONY_NS_END

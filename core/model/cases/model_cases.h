@@ -9,5 +9,6 @@ void register_model_cases(GradcheckRegistry& r);
 // Each part's cases, defined in its cases/<part>_cases.cpp.
 void add_shape_cases(GradcheckRegistry& r);
 void add_loss_cases(GradcheckRegistry& r);
+void add_image_cases(GradcheckRegistry& r);
 
 PONY_NS_END
