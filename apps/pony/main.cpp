@@ -22,6 +22,7 @@ const Command kCommands[] = {
     {"bench", pony::cli::bench_main, "run the benchmark suite (JSON with --json)"},
     {"prep", pony::cli::prep_main, "real video + per-frame masks -> dataset sequences (crops, filtering)"},
     {"features", pony::cli::features_main, "DINO ViT tokens and keys (.npy), or PCA feat16 PNGs of images"},
+    {"train", pony::cli::train_main, "train the reconstruction model (pretrain, stage 1) into a run directory"},
     {"synth", pony::cli::synth_main, "render a synthetic video dataset (procedural or 0 A.D. animals) with ground truth"},
 };
 

@@ -3,6 +3,7 @@
 #include "core/model/losses.h"
 
 #include <algorithm>
+#include <cmath>
 #include <span>
 #include <vector>
 
@@ -167,8 +168,9 @@ Var kl_divergence(Var mu, Var logvar) {
 
 LossResult compute_losses(const LossInputs& in, const config::LossWeights& w, const LossOptions& o) {
   LossResult r;
-  auto add_term = [&](const std::string& name, double weight, Var value) {
-    r.terms.emplace_back(name, double(value.item()));
+  // `logged` is what the log shows; by default the term's own value.
+  auto add_term = [&](const std::string& name, double weight, Var value, double logged = NAN) {
+    r.terms.emplace_back(name, std::isnan(logged) ? double(value.item()) : logged);
     Var weighted = mul(value, real(weight));
     r.total = r.total.valid() ? add(r.total, weighted) : weighted;
   };
@@ -192,8 +194,11 @@ LossResult compute_losses(const LossInputs& in, const config::LossWeights& w, co
     r.logit_target = Tensor(Shape{N});
     auto recon = [&](const std::string& name, double weight, double target_weight, Var per_frame) {
       const real* v = per_frame.data();
-      for (int64_t n = 0; n < N; ++n) r.logit_target[n] += real(target_weight * double(v[n]));
-      add_term(name, weight, reweight_by_probability(per_frame, in.p_selected));
+      double plain = 0;
+      for (int64_t n = 0; n < N; ++n) r.logit_target[n] += real(target_weight * double(v[n])), plain += double(v[n]);
+      // The log shows the plain mean over frames: the 4 p re-weighting grows as the hypotheses
+      // sharpen, which would hide the fit's progress.
+      add_term(name, weight, reweight_by_probability(per_frame, in.p_selected), plain / double(N));
     };
     if (w.mask != 0) recon("mask", w.mask, w.mask, mask_l2_per_frame(m_hat, b.valid, gt));
     if (w.mask_dt != 0) recon("mask_dt", w.mask_dt, w.mask_dt, mask_dt_per_frame(m_hat, b.dt, divisor));

@@ -47,7 +47,9 @@ struct LossInputs {
 
 struct LossResult {
   Var total;                                          // scalar: sum of weight * term
-  std::vector<std::pair<std::string, double>> terms;  // unweighted value of every computed term, in order
+  // Unweighted value of every computed term, in order; the reconstruction terms are logged as their
+  // plain mean over frames (without the 4 p re-weighting that enters `total`).
+  std::vector<std::pair<std::string, double>> terms;
   Tensor logit_target;                                // [N] detached (empty without a render)
   double value(const std::string& name) const;        // a term's value; throws when it was not computed
   bool has(const std::string& name) const;

@@ -76,8 +76,9 @@ TEST(Losses, MaskTermIsReweightedPerFrameByFourTimesP) {
   w.mask = 10;
   LossResult r = compute_losses(in, w);
   const double expect = (4 * 0.25 * (1.0 / 9) + 4 * 0.5 * (8.0 / 9)) / 2;
-  EXPECT_NEAR(r.value("mask"), expect, 1e-6);
   EXPECT_NEAR(r.total.item(), 10 * expect, 1e-5);
+  // The logged value is the plain mean over frames, without the re-weighting.
+  EXPECT_NEAR(r.value("mask"), (1.0 / 9 + 8.0 / 9) / 2, 1e-6);
   // The logit target uses the values before re-weighting.
   EXPECT_NEAR(r.logit_target[0], 10.0 / 9, 1e-5);
   EXPECT_NEAR(r.logit_target[1], 80.0 / 9, 1e-5);

@@ -1,0 +1,115 @@
+// ponymation_step.cpp: the assembled model's forward pass and losses (see ponymation_step.h).
+#include "core/train/ponymation_step.h"
+
+#include <algorithm>
+
+#include "autodiff/error.h"
+#include "autodiff/ops.h"
+#include "core/model/losses.h"
+#include "core/model/renderer.h"
+
+namespace pony::train {
+
+namespace {
+
+ViewpointOptions viewpoint_options(const config::RunConfig& c) {
+  ViewpointOptions o;
+  o.camera_distance = c.pose.camera_distance;
+  o.fov_y_deg = c.pose.fov_y_deg;
+  for (int i = 0; i < 3; ++i) o.translation_limit[i] = c.pose.translation_limit[size_t(i)];
+  o.rot_temp_scalar = c.pose.rot_temp_scalar;
+  o.temperature_scale = c.schedule.temperature_scale;
+  o.uniform_until = c.schedule.uniform_hypotheses_until;
+  return o;
+}
+
+// An [N,S,S,C] 8-bit buffer's frame n as an OpenCV image (RGB or grey).
+cv::Mat frame_image(const std::vector<uint8_t>& buffer, int n, int size, int channels) {
+  cv::Mat m(size, size, channels == 3 ? CV_8UC3 : CV_8UC1);
+  const size_t bytes = size_t(size) * size * channels;
+  std::copy(buffer.begin() + ptrdiff_t(bytes * n), buffer.begin() + ptrdiff_t(bytes * (n + 1)), m.data);
+  return m;
+}
+
+cv::Mat input_image(const Tensor& rgb, int n, int size) {
+  cv::Mat m(size, size, CV_8UC3);
+  const real* p = rgb.data() + int64_t(n) * size * size * 3;
+  for (int64_t i = 0; i < int64_t(size) * size * 3; ++i)
+    m.data[i] = uint8_t(std::clamp(double(p[i]) * 255.0 + 0.5, 0.0, 255.0));
+  return m;
+}
+
+}  // namespace
+
+PonymationModel::PonymationModel(const config::RunConfig& config, bool dino_tokens)
+    : config_(config), viewpoint_options_(viewpoint_options(config)), init_rng_(config.train.seed) {
+  config::validate(config_);
+  perspective_.fov_y_deg = config_.pose.fov_y_deg;
+  // Registration order fixes the parameter layout (and the seeded initial values).
+  encoder_ = std::make_unique<Encoder>(store_, config_.encoder, config_.render.image_size, dino_tokens, init_rng_);
+  shape_ = std::make_unique<ShapeModel>(store_, shape_model_options(config_), init_rng_);
+  appearance_ = std::make_unique<Appearance>(store_, appearance_options(config_), init_rng_);
+  store_.finalize();
+}
+
+Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training) {
+  PONY_CHECK(batch.H == config_.render.image_size && batch.W == config_.render.image_size, "model: frames are ",
+             batch.W, "x", batch.H, ", the config renders ", config_.render.image_size, "x",
+             config_.render.image_size, " (render.image_size)");
+  const ParamVars pv(tape);
+  Reconstruction r;
+  r.encoder = encode(pv, *encoder_, batch);
+  r.viewpoint = predict_viewpoint(r.encoder.pose_raw, iter, viewpoint_options_);
+  Rng* rng = context().rng;
+  const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
+  r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);
+  r.meshes = shape_forward(pv, *shape_, r.base, r.encoder, r.viewpoint.w2c, perspective_, batch.B, batch.T, iter);
+  r.render = render(pv, *appearance_, r.meshes.posed, r.base, r.viewpoint.w2c, r.encoder.feat_out, config_.render,
+                    perspective_);
+  return r;
+}
+
+StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t iter) {
+  const ParamVars pv(tape);
+  Reconstruction r = reconstruct(tape, batch, iter, true);
+
+  LossInputs in;
+  in.batch = &batch;
+  in.render = &r.render;
+  // The selected hypothesis' probability re-weights the reconstruction terms (detached).
+  const int64_t N = batch.frames();
+  Tensor p_selected(Shape{N});
+  for (int64_t n = 0; n < N; ++n)
+    p_selected[n] = r.viewpoint.probabilities[n * 4 + r.viewpoint.selected[size_t(n)]];
+  in.p_selected = p_selected;
+  in.selected_logit = r.viewpoint.selected_logit;
+  in.angles = r.meshes.angles;
+  in.deformation = iter >= config_.schedule.deform_iter ? r.meshes.deformation : Var{};
+  in.pose6 = batch.T > 1 ? r.viewpoint.pose6 : Var{};
+  Rng* rng = context().rng;
+  if (config_.loss.eikonal > 0 && rng) in.eikonal = shape_->base.eikonal(pv, r.base, *rng);
+  LossOptions lo;
+  lo.arti_reg_on = iter >= config_.schedule.arti_reg_iter;
+  const LossResult losses = compute_losses(in, config_.loss, lo);
+
+  StepResult out;
+  out.total = losses.total;
+  out.terms = losses.terms;
+  if (context().want_vis) {
+    const int size = batch.H;
+    const RenderVis v = render_vis(*appearance_, r.meshes.posed.value(), r.base.vertices.value(), r.base.faces,
+                                   r.viewpoint.w2c.value(), r.encoder.feat_out.value(), config_.render, perspective_);
+    const int frames = int(std::min<int64_t>(N, 2));
+    for (int n = 0; n < frames; ++n) {
+      const std::string f = " f" + std::to_string(n);
+      out.vis.push_back({input_image(batch.rgb, n, size), "input" + f});
+      out.vis.push_back({frame_image(v.rgb, n, size, 3), "rgb" + f});
+      out.vis.push_back({frame_image(v.mask, n, size, 3), "mask" + f});
+      out.vis.push_back({frame_image(v.feat, n, size, 3), "feat 0-2" + f});
+      out.vis.push_back({frame_image(v.side, n, size, 3), "side" + f});
+    }
+  }
+  return out;
+}
+
+}  // namespace pony::train

@@ -1,0 +1,63 @@
+// ponymation_step.h: the Ponymation reconstruction model assembled from its parts (core/model),
+// as the StepModel the phase driver trains (pretrain and stage 1).
+//
+// One step, N = B*T frames (DESIGN.md "one training step"):
+//   encoder(batch) -> tokens, feat_key, feat_out, pose_raw
+//   predict_viewpoint(pose_raw, iter) -> w2c of the selected hypothesis, its probability and logit
+//   base shape: SDF on the tet grid (jittered while training) -> DMTet mesh
+//   shape_forward: averaged deformation, skeleton, articulation (from schedule gates), LBS
+//   render: rasterize, texture/feature fields on covered pixels, diffuse shading, soft mask
+//   compute_losses: REFERENCE.md section 9 with the config's weights and the schedule's gates
+// Parameters live in one store under "encoder", "sdf", "deform", "articulation", "texture",
+// "feature_field" and "light". Stage 1 with train.stage1.trainable = "articulation" trains only
+// the articulation network (the released code); "all" trains everything (the paper).
+#pragma once
+#include <cstdint>
+#include <memory>
+
+#include "core/config/run_config.h"
+#include "core/model/appearance.h"
+#include "core/model/encoder.h"
+#include "core/model/shape_model.h"
+#include "core/model/viewpoint.h"
+#include "core/train/phase_driver.h"
+#include "render/camera.h"
+
+namespace pony::train {
+
+// What one forward pass produced (for evaluation and visualisation), without the losses.
+struct Reconstruction {
+  EncoderOutput encoder;
+  Viewpoint viewpoint;
+  BaseMesh base;
+  PosedMeshes meshes;
+  RenderOutput render;
+};
+
+class PonymationModel : public StepModel {
+ public:
+  // dino_tokens: the data carries cached frozen-ViT tokens (FrameBatch.tokens); decides the
+  // encoder kind when config.encoder.kind is "auto".
+  PonymationModel(const config::RunConfig& config, bool dino_tokens);
+
+  ParamStore& params() override { return store_; }
+  StepResult step(Tape& tape, const FrameBatch& batch, int64_t iter) override;
+
+  // The forward pass alone; `training` jitters the grid (with the context's RNG).
+  Reconstruction reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training);
+
+  const config::RunConfig& config() const { return config_; }
+  const Perspective& perspective() const { return perspective_; }
+
+ private:
+  config::RunConfig config_;
+  Perspective perspective_;
+  ViewpointOptions viewpoint_options_;
+  Rng init_rng_;
+  ParamStore store_;
+  std::unique_ptr<Encoder> encoder_;
+  std::unique_ptr<ShapeModel> shape_;
+  std::unique_ptr<Appearance> appearance_;
+};
+
+}  // namespace pony::train

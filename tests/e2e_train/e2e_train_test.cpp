@@ -1,0 +1,158 @@
+// e2e_train_test.cpp: `tiny` trained for a few dozen steps on a procedural dataset made here:
+// the losses fall and the rendered mask's IoU with the ground truth rises; a run directory with
+// its log, checkpoints, plot and vis images is written; the whole forward is deterministic.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <numeric>
+
+#include "autodiff/tape.h"
+#include "core/config/run_config.h"
+#include "core/data/clip_loader.h"
+#include "core/data/dataset_scan.h"
+#include "core/synth/synth.h"
+#include "core/train/phase_driver.h"
+#include "core/train/ponymation_step.h"
+#include "core/train/stack_clips.h"
+
+namespace fs = std::filesystem;
+using namespace pony;
+
+namespace {
+
+struct Scratch {
+  fs::path path;
+  Scratch() : path(fs::temp_directory_path() / ("pony_e2e_" + std::to_string(getpid()))) {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~Scratch() { fs::remove_all(path); }
+};
+
+config::RunConfig test_config() {
+  config::RunConfig c = config::preset_config("tiny");
+  // One animal seen from many frames: a few dozen steps must visibly fit its silhouette.
+  c.train.pretrain.iterations = 60;
+  c.train.pretrain.batch = 2;
+  c.train.pretrain.lr = 1e-3;
+  c.train.vis_every = 30;
+  c.train.checkpoint_every = 30;
+  c.train.log_every = 1;
+  c.train.seed = 3;
+  return c;
+}
+
+// Mean IoU between the rendered mask (> 0.5) and the ground truth (> 0.9) over a batch.
+double mask_iou(train::PonymationModel& model, const FrameBatch& batch, int64_t iter) {
+  Tape tape;
+  NoGradGuard ng;
+  const train::Reconstruction r = model.reconstruct(tape, batch, iter, false);
+  const Tensor pred = r.render.mask.value();
+  double iou = 0;
+  const int64_t hw = int64_t(batch.H) * batch.W;
+  for (int64_t n = 0; n < batch.frames(); ++n) {
+    int64_t inter = 0, uni = 0;
+    for (int64_t p = 0; p < hw; ++p) {
+      const bool a = pred[n * hw + p] > 0.5f, b = batch.mask[n * hw + p] > 0.9f;
+      inter += a && b;
+      uni += a || b;
+    }
+    iou += uni ? double(inter) / double(uni) : 1.0;
+  }
+  return iou / double(batch.frames());
+}
+
+}  // namespace
+
+TEST(EndToEnd, TinyTrainingFitsTheSilhouette) {
+  Scratch dir;
+  const fs::path data = dir.path / "data";
+  data::run_synth(data::synth_options_from_strings({{"sequences", "2"},
+                                                    {"test-sequences", "0"},
+                                                    {"assets", "1"},
+                                                    {"frames", "6"},
+                                                    {"size", "32"},
+                                                    {"seed", "4"},
+                                                    {"clips", "walk"},
+                                                    {"out", data.string()},
+                                                    {"quiet", "1"}}));
+  const config::RunConfig cfg = test_config();
+  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
+  train::PonymationModel model(cfg, false);
+
+  // A fixed evaluation batch: the first frames of the dataset, in order.
+  data::LoaderOptions eo = train::phase_loader_options(cfg.train.pretrain, cfg.train, cfg.render.image_size);
+  eo.shuffle = false;
+  eo.flip = false;
+  data::ClipLoader eval_loader(index, eo);
+  std::vector<data::Clip> clips;
+  for (int i = 0; i < 4; ++i) clips.push_back(eval_loader.get(size_t(i) * 3));
+  const FrameBatch eval_batch = train::stack_clips(clips);
+  const double iou_before = mask_iou(model, eval_batch, 0);
+
+  train::RunDir run = train::RunDir::create(dir.path / "run", config::to_json(cfg));
+  train::TrainState state;
+  state.rng = Rng(cfg.train.seed);
+  data::ClipLoader loader(index, train::phase_loader_options(cfg.train.pretrain, cfg.train, cfg.render.image_size));
+  train::RunPhaseOptions ro;
+  ro.phase = "pretrain";
+  ro.progress = data::Progress::Mode::kQuiet;
+  ro.handle_sigint = false;
+  const train::PhaseOutcome o = train::run_phase(model, loader, cfg.train.pretrain, cfg.train, run, state, ro);
+  ASSERT_TRUE(o.finished);
+  EXPECT_EQ(o.skipped, 0);
+
+  const auto log = run.read_log();
+  ASSERT_EQ(log.size(), 60u);
+  auto mean_of = [&](const std::string& term, size_t from, size_t to) {
+    double s = 0;
+    for (size_t i = from; i < to; ++i)
+      for (const auto& [name, v] : log[i].losses)
+        if (name == term) s += v;
+    return s / double(to - from);
+  };
+  // The logged reconstruction terms are plain means over frames (the total carries the 4 p
+  // re-weighting, which grows as the viewpoint hypotheses sharpen, so it is not compared).
+  for (const char* term : {"mask", "rgb", "feature"}) {
+    std::printf("%s %.4f -> %.4f\n", term, mean_of(term, 0, 10), mean_of(term, 50, 60));
+    EXPECT_LT(mean_of(term, 50, 60), 0.8 * mean_of(term, 0, 10)) << term;
+  }
+  const double iou_after = mask_iou(model, eval_batch, o.iter);
+  std::printf("mask IoU %.3f -> %.3f\n", iou_before, iou_after);
+  EXPECT_GT(iou_after, iou_before + 0.05);
+
+  EXPECT_TRUE(fs::exists(run.plots() / "losses.png"));
+  EXPECT_TRUE(fs::exists(run.checkpoints() / "last"));
+  EXPECT_FALSE(fs::is_empty(run.vis()));
+}
+
+TEST(EndToEnd, ForwardIsDeterministic) {
+  Scratch dir;
+  const fs::path data = dir.path / "data";
+  data::run_synth(data::synth_options_from_strings({{"sequences", "1"},
+                                                    {"test-sequences", "0"},
+                                                    {"assets", "1"},
+                                                    {"frames", "4"},
+                                                    {"size", "32"},
+                                                    {"seed", "9"},
+                                                    {"out", data.string()},
+                                                    {"quiet", "1"}}));
+  const config::RunConfig cfg = test_config();
+  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
+  data::LoaderOptions lo = train::phase_loader_options(cfg.train.stage1, cfg.train, cfg.render.image_size);
+  lo.shuffle = false;
+  lo.flip = false;
+  data::ClipLoader loader(index, lo);
+  const FrameBatch batch = train::stack_clips({loader.get(0)});
+  auto run_once = [&] {
+    train::PonymationModel model(cfg, false);
+    Tape tape;
+    NoGradGuard ng;
+    // Past every gate, so that deformation and articulation run too.
+    return model.reconstruct(tape, batch, 1000, false).render.rgb.value();
+  };
+  const Tensor a = run_once(), b = run_once();
+  ASSERT_EQ(a.numel(), b.numel());
+  for (int64_t i = 0; i < a.numel(); ++i) ASSERT_EQ(a[i], b[i]) << i;
+}
