@@ -41,6 +41,7 @@ void register_model_cases(GradcheckRegistry& r) {
   add_shape_cases(r);
   add_loss_cases(r);
   add_image_cases(r);
+  add_vae_cases(r);
 }
 
 PONY_NS_END

@@ -10,5 +10,6 @@ void register_model_cases(GradcheckRegistry& r);
 void add_shape_cases(GradcheckRegistry& r);
 void add_loss_cases(GradcheckRegistry& r);
 void add_image_cases(GradcheckRegistry& r);
+void add_vae_cases(GradcheckRegistry& r);
 
 PONY_NS_END
