@@ -1,0 +1,13 @@
+# core/eval: the metrics of `pony eval` (issue 7, REFERENCE.md section 11) over plain prediction
+# records, so they can be tested before the model exists: mask IoU, keypoint-transfer PCK, the
+# velocity error after a fitted joints-to-keypoints map, 3D keypoint error after similarity
+# alignment, azimuth error, and metrics.json. Float only (no tape ops).
+pony_core_add_library(eval
+  SOURCES eval_types.cpp mesh_camera.cpp mask_iou.cpp keypoint_transfer.cpp keypoint_regressor.cpp
+          motion_metrics.cpp azimuth.cpp metrics_json.cpp
+  DEPS pony_data
+  PUBLIC_LIBS embree Eigen3::Eigen opencv_core opencv_imgproc
+  PRIVATE_LIBS nlohmann_json::nlohmann_json)
+# GCC 12 reports false -Wmaybe-uninitialized warnings inside Eigen's AVX-512 kernels; they drown
+# the build log, so they are silenced for this library only.
+target_compile_options(pony_eval PRIVATE -Wno-maybe-uninitialized -Wno-uninitialized)
