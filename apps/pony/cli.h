@@ -30,6 +30,7 @@ int info_main(const std::vector<std::string>& args);
 int bench_main(const std::vector<std::string>& args);
 int prep_main(const std::vector<std::string>& args);  // in prep_command.cpp
 int features_main(const std::vector<std::string>& args);
+int eval_main(const std::vector<std::string>& args);  // in eval_command.cpp
 int train_main(const std::vector<std::string>& args);  // in train_command.cpp
 int synth_main(const std::vector<std::string>& args);  // in synth_command.cpp
 int gradcheck_main(const std::vector<std::string>& args);  // in gradcheck_command.cpp (double precision)

@@ -1,0 +1,142 @@
+// predict_frames.cpp: model loading and per-frame predictions for evaluation (predict_frames.h).
+#include "core/train/predict_frames.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+
+#include "autodiff/error.h"
+#include "core/config/run_config.h"
+#include "core/data/clip_loader.h"
+#include "core/data/dataset_scan.h"
+#include "core/eval/azimuth.h"
+#include "core/train/checkpoints.h"
+#include "core/train/stack_clips.h"
+#include "nn/checkpoint.h"
+
+namespace pony::train {
+
+namespace fs = std::filesystem;
+
+LoadedModel load_model(const fs::path& path) {
+  LoadedModel out;
+  out.checkpoint = resolve_checkpoint(path);
+  const CheckpointState state = read_checkpoint_state(out.checkpoint.string());
+  PONY_CHECK(!state.config.empty(), "checkpoint ", out.checkpoint.string(), " holds no config");
+  const config::RunConfig cfg = config::apply_json(config::RunConfig{}, state.config, out.checkpoint.string());
+  out.model = std::make_unique<PonymationModel>(cfg, false);
+  load_checkpoint(out.checkpoint.string(), out.model->params());
+  out.iter = state.iteration;
+  return out;
+}
+
+namespace {
+
+// p_cam = R p + t of a row-major 4x4 w2c.
+void to_camera(const real* w2c, const real* p, float* out) {
+  for (int i = 0; i < 3; ++i)
+    out[i] = float(w2c[i * 4] * p[0] + w2c[i * 4 + 1] * p[1] + w2c[i * 4 + 2] * p[2] + w2c[i * 4 + 3]);
+}
+
+// The frames `rows` of a batch as a batch of single frames (B = rows.size(), T = 1).
+FrameBatch select_frames(const FrameBatch& in, const std::vector<int64_t>& rows) {
+  FrameBatch out;
+  out.B = int(rows.size());
+  out.T = 1;
+  out.H = in.H;
+  out.W = in.W;
+  auto pick = [&](const Tensor& t) {
+    if (t.numel() == 0) return Tensor();
+    Shape s = t.shape();
+    const int64_t per = t.numel() / s[0];
+    s.dims[0] = int64_t(rows.size());
+    Tensor r(s);
+    for (size_t i = 0; i < rows.size(); ++i)
+      std::copy(t.data() + rows[i] * per, t.data() + (rows[i] + 1) * per, r.data() + int64_t(i) * per);
+    return r;
+  };
+  out.rgb = pick(in.rgb);
+  out.mask = pick(in.mask);
+  out.dt = pick(in.dt);
+  out.valid = pick(in.valid);
+  out.feat = pick(in.feat);
+  out.tokens = pick(in.tokens);
+  return out;
+}
+
+}  // namespace
+
+std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t iter, const fs::path& root,
+                                                 const std::string& split, int batch) {
+  PONY_CHECK(batch >= 1, "predict_split: batch must be at least 1");
+  data::ScanOptions so;
+  so.features_optional = true;
+  const data::DatasetIndex index = data::scan_dataset(root, split, so);
+  const int size = model.config().render.image_size;
+  data::LoaderOptions lo;
+  lo.frames = 2;  // the loader never starts a window at a sequence's last frame (REFERENCE 1.2)
+  lo.image_size = size;
+  lo.shuffle = false;
+  lo.flip = false;
+  lo.threads = 0;
+
+  // Frame f of a sequence is row 1 of the window starting at f - 1 (row 0 of the one at 0 for f = 0).
+  struct Job {
+    size_t sequence;
+    int start, row;
+  };
+  std::vector<Job> jobs;
+  for (size_t s = 0; s < index.sequences.size(); ++s)
+    for (int f = 0; f < int(index.sequences[s].frames.size()); ++f) jobs.push_back({s, std::max(0, f - 1), f == 0 ? 0 : 1});
+
+  std::vector<eval::FramePrediction> out;
+  for (size_t first = 0; first < jobs.size(); first += size_t(batch)) {
+    const size_t count = std::min(jobs.size() - first, size_t(batch));
+    std::vector<data::Clip> clips;
+    std::vector<int64_t> rows;
+    for (size_t k = 0; k < count; ++k) {
+      const Job& j = jobs[first + k];
+      clips.push_back(data::load_clip(index, data::Sample{j.sequence, j.start}, lo, false));
+      rows.push_back(int64_t(k) * 2 + j.row);
+    }
+    const FrameBatch fb = select_frames(stack_clips(clips), rows);
+    Tape tape;
+    NoGradGuard ng;
+    const Reconstruction r = model.reconstruct(tape, fb, iter, false);
+    const Tensor posed = r.meshes.posed.value(), w2c = r.viewpoint.w2c.value(), mask = r.render.mask.value();
+    const Tensor bones = r.meshes.bones.value();
+    const int64_t V = posed.shape()[1], J = bones.shape()[1];
+    for (size_t k = 0; k < count; ++k) {
+      const data::Clip& c = clips[k];
+      const size_t row = size_t(rows[k] % 2);
+      eval::FramePrediction p;
+      p.sequence = c.sequence;
+      p.frame = c.ground_truth.at(row) ? c.ground_truth[row]->frame : c.boxes.at(row).frame_id;
+      const real* m = w2c.data() + int64_t(k) * 16;
+      p.vertices_cam.resize(size_t(V) * 3);
+      for (int64_t v = 0; v < V; ++v) to_camera(m, posed.data() + (int64_t(k) * V + v) * 3, &p.vertices_cam[size_t(v) * 3]);
+      p.faces = r.base.faces;
+      p.fov_y_deg = model.perspective().fov_y_deg;
+      p.image_size = size;
+      p.mask = cv::Mat(size, size, CV_8UC1);
+      for (int64_t i = 0; i < int64_t(size) * size; ++i)
+        p.mask.data[i] = uint8_t(std::clamp(double(mask[int64_t(k) * size * size + i]) * 255.0 + 0.5, 0.0, 255.0));
+      p.joints_cam.resize(size_t(J) * 3);
+      for (int64_t j = 0; j < J; ++j) {
+        const real* b = bones.data() + (int64_t(k) * J + j) * 6;
+        const real mid[3] = {real(0.5) * (b[0] + b[3]), real(0.5) * (b[1] + b[4]), real(0.5) * (b[2] + b[5])};
+        to_camera(m, mid, &p.joints_cam[size_t(j) * 3]);
+      }
+      Eigen::Matrix3d R;
+      Eigen::Vector3d t;
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) R(i, j) = double(m[i * 4 + j]);
+        t[i] = double(m[i * 4 + 3]);
+      }
+      p.azimuth_deg = eval::azimuth_from_object_pose(R, t);
+      out.push_back(std::move(p));
+    }
+  }
+  return out;
+}
+
+}  // namespace pony::train
