@@ -17,7 +17,7 @@ endforeach()
 include(${CMAKE_CURRENT_SOURCE_DIR}/geometry.cmake)
 pony_add_library(render
   SOURCES camera.cpp raster_backend.cpp opencl_runtime.cpp raster_setup.cpp raster_cpu.cpp rasterize.cpp
-          interpolate.cpp silhouette.cpp shading.cpp test_meshes.cpp bench_raster.cpp antialias.cpp downsample.cpp ${PONY_RENDER_KERNEL_HEADERS}
+          interpolate.cpp silhouette.cpp silhouette_simd.cpp shading.cpp test_meshes.cpp bench_raster.cpp antialias.cpp downsample.cpp ${PONY_RENDER_KERNEL_HEADERS}
           ${PONY_GEOMETRY_SOURCES}
   DEPS autodiff
   PUBLIC_LIBS OpenCL::OpenCL)

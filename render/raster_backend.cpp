@@ -28,8 +28,22 @@ RasterBackend resolve_backend(RasterBackend requested, const char* op) {
     ClRuntime::require(op);
     return RasterBackend::kOpenCL;
   }
-  if (requested == RasterBackend::kCpu) return RasterBackend::kCpu;
+  if (requested == RasterBackend::kCpu || requested == RasterBackend::kCpuSimd) return RasterBackend::kCpu;
   return ClRuntime::get() ? RasterBackend::kOpenCL : RasterBackend::kCpu;
+}
+
+RasterBackend resolve_silhouette_backend(RasterBackend requested) {
+  if (requested == RasterBackend::kAuto) {
+    const char* env = std::getenv("PONY_RASTER_BACKEND");
+    if (env && std::string(env) == "cpu") return RasterBackend::kCpu;
+    if (env && std::string(env) == "opencl") requested = RasterBackend::kOpenCL;
+  }
+  if (requested == RasterBackend::kOpenCL) {
+    ClRuntime::require("soft_silhouette");
+    return RasterBackend::kOpenCL;
+  }
+  if (requested == RasterBackend::kCpu) return RasterBackend::kCpu;
+  return RasterBackend::kCpuSimd;
 }
 
 const char* backend_name(RasterBackend b) {
@@ -37,6 +51,7 @@ const char* backend_name(RasterBackend b) {
     case RasterBackend::kAuto: return "auto";
     case RasterBackend::kOpenCL: return "opencl";
     case RasterBackend::kCpu: return "cpu";
+    case RasterBackend::kCpuSimd: return "simd";
   }
   return "?";
 }

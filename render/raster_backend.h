@@ -2,8 +2,12 @@
 // that the benchmark reads.
 //
 // kAuto uses OpenCL when a device exists and the C++ reference otherwise (no error); the
-// environment variable PONY_RASTER_BACKEND=cpu|opencl overrides kAuto. kOpenCL without a device
-// throws pony::Error naming the op. Both give the same face ids (see raster_cpu.h).
+// environment variable PONY_RASTER_BACKEND=cpu|opencl overrides kAuto (cpu: every op's scalar
+// C++ reference, the silhouette's too). kOpenCL without a device throws pony::Error naming the
+// op. Both give the same face ids (see raster_cpu.h).
+// kCpuSimd is the hand-vectorised C++ path; only the soft silhouette has one (other ops run
+// their C++ reference for it). The soft silhouette's kAuto is kCpuSimd, chosen by measurement:
+// in raster_fwd_bwd_256 its forward + backward take ~1/3 of the CPU time of the PoCL kernels.
 #pragma once
 #include <cstdint>
 
@@ -11,10 +15,13 @@
 
 PONY_NS_BEGIN
 
-enum class RasterBackend { kAuto, kOpenCL, kCpu };
+enum class RasterBackend { kAuto, kOpenCL, kCpu, kCpuSimd };
 
-// kOpenCL or kCpu for a request; throws when kOpenCL is requested without a device.
+// kOpenCL or kCpu for a request (kCpuSimd -> kCpu); throws when kOpenCL is requested without a
+// device.
 RasterBackend resolve_backend(RasterBackend requested, const char* op);
+// The soft silhouette's choice: kOpenCL, kCpu (the reference) or kCpuSimd.
+RasterBackend resolve_silhouette_backend(RasterBackend requested);
 const char* backend_name(RasterBackend b);
 
 // Wall-clock milliseconds spent per stage since the last reset (all threads' work inside one op

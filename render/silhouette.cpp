@@ -1,5 +1,5 @@
 // silhouette.cpp: the soft_silhouette op: setup and grown-box binning, the forward and backward
-// tile kernels (silhouette.cl or raster_cpu.cpp), and the host-side reduction from bin entries to
+// tile kernels (silhouette.cl, silhouette_simd.cpp or the reference in raster_cpu.cpp), and the host-side reduction from bin entries to
 // vertices and from NDC to clip coordinates (X = x / w: dx = gX / w, dw = -(gX X + gY Y) / w).
 #include "render/silhouette.h"
 
@@ -10,6 +10,7 @@
 #include "render/opencl_runtime.h"
 #include "render/raster_cpu.h"
 #include "render/raster_setup.h"
+#include "render/silhouette_simd.h"
 
 PONY_NS_BEGIN
 
@@ -70,6 +71,8 @@ void soft_backward(Tape& t, const Node& n) {
   real* eg = t.alloc(std::max<int64_t>(s.entries * 6, 1));
   if (s.backend == RasterBackend::kOpenCL)
     run_soft_cl(a, s.entries, true, n.grad, s.trans, nullptr, nullptr, eg);
+  else if (s.backend == RasterBackend::kCpuSimd)
+    silhouette_bwd_simd(a, n.grad, s.trans, eg);
   else
     silhouette_bwd_cpu(a, n.grad, s.trans, eg);
   const int64_t V = s.verts, T = a.grid.tiles();
@@ -112,7 +115,7 @@ Var soft_silhouette(Var clip, std::span<const int32_t> faces, const SilhouetteOp
              o.sigma, ", ", o.eps);
   const int64_t F = int64_t(faces.size() / 3);
   check_clip_faces("soft_silhouette", clip.shape(), faces.data(), F);
-  const RasterBackend backend = resolve_backend(o.backend, "soft_silhouette");
+  const RasterBackend backend = resolve_silhouette_backend(o.backend);
   Tape& t = *clip.tape;
   const int N = int(clip.shape()[0]), V = int(clip.shape()[1]);
   const TileGrid g = TileGrid::make(o.width, o.height);
@@ -149,6 +152,8 @@ Var soft_silhouette(Var clip, std::span<const int32_t> faces, const SilhouetteOp
     ProfileScope ps(render_profile().silhouette);
     if (backend == RasterBackend::kOpenCL)
       run_soft_cl(a, s->entries, false, nullptr, nullptr, out.data(), trans, nullptr);
+    else if (backend == RasterBackend::kCpuSimd)
+      silhouette_fwd_simd(a, out.data(), trans);
     else
       silhouette_fwd_cpu(a, out.data(), trans);
   }

@@ -8,7 +8,10 @@
 // grown by that radius; alpha therefore jumps by at most ~eps where a face enters the radius, so
 // gradient checks use a tiny eps. Faces with a vertex behind the near plane are culled as in
 // rasterize. Backward: per bin entry, a fixed-order sum in the tile, then a serial sum into
-// vertices per view: the same bits run to run.
+// vertices per view: the same bits run to run. Backends: kAuto runs the hand-vectorised C++
+// (render/silhouette_simd.h, kCpuSimd) even when OpenCL exists, as it measured faster on this
+// machine's PoCL (see resolve_silhouette_backend); kCpu is the scalar reference, kOpenCL the
+// kernels in render/kernels/silhouette.cl.
 #pragma once
 #include <cstdint>
 #include <span>
