@@ -18,7 +18,7 @@ pony_add_library(model
 
 # Gradient-check cases of the model parts: double precision only.
 add_library(pony_model_cases STATIC ${PONY_MODEL_CASE_SOURCES})
-target_link_libraries(pony_model_cases PUBLIC pony_model_f64 pony_autodiff_cases)
+target_link_libraries(pony_model_cases PUBLIC pony_model_f64 pony_autodiff_cases pony_nn_cases)
 if(PONY_NATIVE)
   target_compile_options(pony_model_cases PRIVATE -march=native)
 endif()

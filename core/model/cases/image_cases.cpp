@@ -28,6 +28,7 @@
 #include "render/rasterize.h"
 #include "render/shading.h"
 #include "render/test_meshes.h"
+#include "nn/cases/kink_distance.h"
 
 PONY_NS_BEGIN
 
@@ -38,34 +39,6 @@ constexpr double kMargin = 2e-3;        // kinked pre-activations
 // world units) moves a vertex ~8e-5 NDC: 5e-4 keeps a factor of 6.
 constexpr double kSoftMargin = 5e-4;
 constexpr double kShadeMargin = 1e-3;   // shading kinks
-
-double kink_distance(const Tape& t, bool scan_abs) {
-  double m = std::numeric_limits<double>::infinity();
-  auto scan = [&](const real* v, int64_t n) {
-    for (int64_t i = 0; i < n; ++i) m = std::min(m, std::abs(double(v[i])));
-  };
-  for (size_t id = 0; id < t.size(); ++id) {
-    const Node& n = t.node(static_cast<int32_t>(id));
-    const std::string op = n.op;
-    if (op == "relu" || op == "leaky_relu" || (scan_abs && op == "abs")) {
-      scan(t.input(n, 0).value, t.input(n, 0).numel());
-    } else if (op == "linear_act") {
-      const Activation a = linear_act_activation(n);
-      if (a != Activation::kRelu && a != Activation::kLeakyRelu) continue;
-      const Node& x = t.input(n, 0);
-      const Node& w = t.input(n, 1);
-      const real* b = n.in_count > 2 ? t.input(n, 2).value : nullptr;
-      const int64_t O = w.shape[0], I = w.shape[1], R = x.numel() / I;
-      for (int64_t r = 0; r < R; ++r)
-        for (int64_t o = 0; o < O; ++o) {
-          double z = b ? double(b[o]) : 0.0;
-          for (int64_t i = 0; i < I; ++i) z += double(x.value[r * I + i]) * double(w.value[o * I + i]);
-          m = std::min(m, std::abs(z));
-        }
-    }
-  }
-  return m;
-}
 
 using Maker = std::function<std::vector<Tensor>(const std::string& seed)>;
 using ExtraMargin = std::function<double(const std::vector<Tensor>& inputs)>;
@@ -104,7 +77,7 @@ void add_module_case(GradcheckRegistry& r, const std::string& name, std::shared_
     std::vector<Var> vs;
     for (const Tensor& x : inputs) vs.push_back(t.input(x, true));
     fn(t, vs);
-    if (kink_distance(t, scan_abs) >= kMargin && (!extra || extra(inputs) >= kShadeMargin)) break;
+    if (kink_distance(t, KinkScan{scan_abs, false, true, false}) >= kMargin && (!extra || extra(inputs) >= kShadeMargin)) break;
   }
   r.push_back({name, std::move(inputs), std::move(diff), std::move(fn)});
 }

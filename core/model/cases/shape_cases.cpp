@@ -20,6 +20,7 @@
 #include "core/model/cases/model_cases.h"
 #include "core/model/shape_model.h"
 #include "nn/fused_linear.h"
+#include "nn/cases/kink_distance.h"
 
 PONY_NS_BEGIN
 
@@ -27,36 +28,6 @@ namespace {
 
 constexpr double kMargin = 2e-3;
 constexpr double kSignMargin = 1e-2;
-
-// Smallest distance from its kink of a gradient-carrying kinked pre-activation on `t`.
-double kink_distance(const Tape& t) {
-  double m = std::numeric_limits<double>::infinity();
-  auto scan = [&](const real* v, int64_t n) {
-    for (int64_t i = 0; i < n; ++i) m = std::min(m, std::abs(double(v[i])));
-  };
-  for (size_t id = 0; id < t.size(); ++id) {
-    const Node& n = t.node(static_cast<int32_t>(id));
-    if (!n.requires_grad) continue;
-    const std::string op = n.op;
-    if (op == "relu" || op == "abs" || op == "step") {
-      scan(t.input(n, 0).value, t.input(n, 0).numel());
-    } else if (op == "linear_act") {
-      const Activation a = linear_act_activation(n);
-      if (a != Activation::kRelu && a != Activation::kLeakyRelu) continue;
-      const Node& x = t.input(n, 0);
-      const Node& w = t.input(n, 1);
-      const real* b = n.in_count > 2 ? t.input(n, 2).value : nullptr;
-      const int64_t O = w.shape[0], I = w.shape[1], R = x.numel() / I;
-      for (int64_t r = 0; r < R; ++r)
-        for (int64_t o = 0; o < O; ++o) {
-          double z = b ? double(b[o]) : 0.0;
-          for (int64_t i = 0; i < I; ++i) z += double(x.value[r * I + i]) * double(w.value[o * I + i]);
-          m = std::min(m, std::abs(z));
-        }
-    }
-  }
-  return m;
-}
 
 using Maker = std::function<std::vector<Tensor>(const std::string& seed)>;
 using ModuleFn = std::function<Var(const ParamVars& pv, std::span<const Var> data)>;
@@ -100,7 +71,7 @@ void add_module_case(GradcheckRegistry& r, const std::string& name, std::shared_
     try {
       fn(t, vs);
       const ParamVars pv(t, *store, std::span<const Var>(vs).subspan(nd));
-      if (kink_distance(t) >= kMargin && (!accept || accept(pv, std::span<const Var>(vs).first(nd)))) break;
+      if (kink_distance(t, KinkScan{true, true, false, true}) >= kMargin && (!accept || accept(pv, std::span<const Var>(vs).first(nd)))) break;
     } catch (const Error&) {  // e.g. an SDF without a surface: draw again
     }
   }
