@@ -13,6 +13,12 @@ endif()
 
 option(PONY_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 option(PONY_BUILD_TESTS "Build the tests" ON)
+# Sanitizers for every target, e.g. -DPONY_SANITIZE=address,undefined (tests/fuzz/README.md).
+set(PONY_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list applied to every target (empty: none)")
+if(PONY_SANITIZE)
+  add_compile_options(-fsanitize=${PONY_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${PONY_SANITIZE})
+endif()
 
 include(GNUInstallDirs)
 include(cmake/PonyLibrary.cmake)

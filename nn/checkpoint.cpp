@@ -131,7 +131,8 @@ CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam
     if (e.name.rfind(kOptimPrefix, 0) == 0) {
       if (!optim) continue;
       const bool m = e.name.rfind(m_name(""), 0) == 0, v = e.name.rfind(v_name(""), 0) == 0;
-      const std::string pname = e.name.substr(v ? v_name("").size() : m_name("").size());
+      // Only a matching prefix may be cut off: "optim.x" is shorter than either.
+      const std::string pname = v ? e.name.substr(v_name("").size()) : m ? e.name.substr(m_name("").size()) : "";
       if (!(m || v) || !store.contains(pname))
         problems.push_back("optimizer tensor '" + e.name + "' matches no parameter of the model");
     } else if (!store.contains(e.name)) {

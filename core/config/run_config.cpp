@@ -2,9 +2,12 @@
 // the reader, the writer and the unknown-key check can never disagree), and the presets.
 #include "core/config/run_config.h"
 
+#include <cstdint>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -91,6 +94,20 @@ class Reader {
     used_.insert(name);
     auto it = object_.find(name);
     if (it == object_.end()) return;
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+      // nlohmann converts 1.5 or 4294967297 to an int silently (truncating or wrapping).
+      bool fits = false;
+      if (it->is_number_unsigned()) {
+        fits = it->template get<uint64_t>() <= uint64_t(std::numeric_limits<T>::max());
+      } else if (it->is_number_integer()) {
+        const int64_t v = it->template get<int64_t>();
+        fits = std::is_signed_v<T> ? v >= int64_t(std::numeric_limits<T>::min()) &&
+                                         v <= int64_t(std::numeric_limits<T>::max())
+                                   : v >= 0;
+      }
+      PONY_CHECK(fits, origin_, ": field '", full(name), "' must be an integer in the range of its type, got ",
+                 it->dump());
+    }
     try {
       T value = it->template get<T>();
       field = value;
@@ -182,7 +199,11 @@ RunConfig apply_json(const RunConfig& base, const std::string& text, const std::
   Reader reader(j, "", origin);
   visit(reader, config);
   reader.check_unknown();
-  validate(config);
+  try {
+    validate(config);
+  } catch (const Error& e) {  // validate() cannot know the file: name it here
+    throw Error(origin + ": " + e.what());
+  }
   return config;
 }
 
@@ -224,6 +245,9 @@ void validate(const RunConfig& c) {
   positive("encoder.token_grid", c.encoder.token_grid);
   PONY_CHECK(c.pose.hypotheses == 4 || c.pose.hypotheses == 1, "config: pose.hypotheses must be 4 (quadrants) or 1");
   PONY_CHECK(c.skeleton.bones == 20, "config: skeleton.bones must be 20 (the reference heuristic)");
+  // Positive before the divisibility checks: a zero divisor would trap (SIGFPE), not throw.
+  positive("articulation.heads", c.articulation.heads);
+  positive("vae.heads", c.vae.heads);
   PONY_CHECK(c.articulation.dim % c.articulation.heads == 0, "config: articulation.dim must divide by articulation.heads");
   PONY_CHECK(c.vae.latent_dim % c.vae.heads == 0, "config: vae.latent_dim must divide by vae.heads");
   positive("render.image_size", c.render.image_size);

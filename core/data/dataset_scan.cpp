@@ -61,6 +61,8 @@ ImageHeader png_header(std::ifstream& in, const fs::path& path) {
     default: throw_error("image ", path.string(), ": PNG colour type ", int(h[25]), " is not valid");
   }
   PONY_CHECK(r.width > 0 && r.height > 0, "image ", path.string(), ": PNG header gives size 0");
+  PONY_CHECK(r.depth == 1 || r.depth == 2 || r.depth == 4 || r.depth == 8 || r.depth == 16, "image ", path.string(),
+             ": PNG bit depth ", r.depth, " is not valid");
   return r;
 }
 
@@ -92,6 +94,8 @@ ImageHeader jpeg_header(std::ifstream& in, const fs::path& path) {
       r.width = int(big_endian(f + 3, 2));
       r.channels = f[5];
       PONY_CHECK(r.width > 0 && r.height > 0, "image ", path.string(), ": JPEG frame header gives size 0");
+      PONY_CHECK(r.channels >= 1 && r.channels <= 4 && r.depth >= 2 && r.depth <= 16, "image ", path.string(),
+                 ": JPEG frame header gives ", r.channels, " components of ", r.depth, " bits (expected 1..4, 2..16)");
       return r;
     }
     in.seekg(length - 2, std::ios::cur);

@@ -64,6 +64,9 @@ CheckpointInfo read_sidecar(const fs::path& sidecar) {
   need("fnv1a64", j.contains("fnv1a64") && j["fnv1a64"].is_string());
   need("phase", j.contains("phase") && j["phase"].is_string());
   need("rng_state", j.contains("rng_state") && j["rng_state"].is_array() && j["rng_state"].size() == 4);
+  // Optional, but j.value() below would throw a JSON type_error (not pony::Error) on a non-integer.
+  PONY_CHECK(!j.contains("phase_begin") || j["phase_begin"].is_number_integer(), sidecar.string(),
+             ": field 'phase_begin' must be an integer");
   CheckpointInfo info;
   info.sidecar = sidecar;
   info.file = sidecar.parent_path() / j["file"].get<std::string>();

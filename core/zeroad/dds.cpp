@@ -98,7 +98,9 @@ cv::Mat parse_dds(const uint8_t* data, size_t size, const std::string& label) {
   for (uint32_t& m : masks) m = in.u32("channel masks");
   in.skip(20, "caps");
 
-  cv::Mat image(int(height), int(width), CV_8UC4);
+  // The image is allocated only once the file is known to hold its pixels: a 128-byte header
+  // claiming 16384 x 16384 must not cost 1 GB.
+  cv::Mat image;
   if (pf_flags & kFourCCFlag) {
     int block_bytes = 0;
     void (*decode)(const uint8_t*, uint8_t*) = nullptr;
@@ -116,6 +118,7 @@ cv::Mat parse_dds(const uint8_t* data, size_t size, const std::string& label) {
     }
     const uint32_t bw = (width + 3) / 4, bh = (height + 3) / 4;
     in.need(uint64_t(bw) * bh * block_bytes, "level 0 blocks");
+    image.create(int(height), int(width), CV_8UC4);
     uint8_t texels[64];
     for (uint32_t by = 0; by < bh; ++by)
       for (uint32_t bx = 0; bx < bw; ++bx) {
@@ -140,6 +143,7 @@ cv::Mat parse_dds(const uint8_t* data, size_t size, const std::string& label) {
   in.need(uint64_t(width) * height * bytes_per_pixel, "level 0 pixels");
   for (int k = 0; k < 3 + int(has_alpha); ++k)
     if (masks[k] == 0) in.fail_at(88 + 4 * k, "zero channel mask");
+  image.create(int(height), int(width), CV_8UC4);
   for (uint32_t y = 0; y < height; ++y) {
     uint8_t* dst = image.ptr<uint8_t>(int(y));
     for (uint32_t x = 0; x < width; ++x) {

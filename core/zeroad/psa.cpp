@@ -28,13 +28,17 @@ PsaAnimation parse(const uint8_t* data, size_t size, const std::string& label, b
   const size_t bones_at = in.offset();
   const uint32_t num_bones = in.u32("bone count");
   if (num_bones > 254) in.fail_at(bones_at, "bone count " + std::to_string(num_bones) + " exceeds 254");
+  const size_t frames_at = in.offset();
   const uint32_t num_frames = in.u32("frame count");
+  // Counted as an int below; with zero bones no byte count bounds it.
+  if (num_frames > uint32_t(INT32_MAX)) in.fail_at(frames_at, "frame count " + std::to_string(num_frames) + " exceeds 2^31 - 1");
   anim.num_bones = int(num_bones);
   anim.num_frames = int(num_frames);
   if (!frames) return anim;
   in.need(uint64_t(num_bones) * num_frames * 28, std::to_string(num_frames) + " frames of " + std::to_string(num_bones) + " bones");
   anim.states.resize(size_t(num_bones) * num_frames);
-  for (uint32_t f = 0; f < num_frames; ++f)
+  // With zero bones there is nothing to read, but up to 2^31 empty frames to walk through.
+  for (uint32_t f = 0; num_bones > 0 && f < num_frames; ++f)
     for (uint32_t b = 0; b < num_bones; ++b) {
       const std::string what = "frame " + std::to_string(f) + " bone " + std::to_string(b);
       RigidTransform& s = anim.states[size_t(f) * num_bones + b];

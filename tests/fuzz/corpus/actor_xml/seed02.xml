@@ -1,0 +1,1 @@
+<actor version="1"><group/></actor>

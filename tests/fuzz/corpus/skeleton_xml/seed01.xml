@@ -1,0 +1,1 @@
+<skeletons><standard_skeleton id="a"><bone name="x"/></standard_skeleton><standard_skeleton id="b"><bone name="x"><bone name="y"/></bone><bone name="z"/></standard_skeleton></skeletons>
