@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "nn/safetensors.h"
+#include "tests/fuzz/fuzz_common.h"
 
 using pony::DType;
 using pony::SafeTensorEntry;
@@ -124,20 +125,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 
 namespace {
 
-using Bytes = std::vector<uint8_t>;
-
-// splitmix64: a tiny deterministic generator independent of the library under test.
-struct Gen {
-  uint64_t s;
-  uint64_t next() {
-    uint64_t z = (s += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  }
-  uint64_t below(uint64_t n) { return n ? next() % n : 0; }
-  bool chance(int percent) { return below(100) < static_cast<uint64_t>(percent); }
-};
+// The generator and byte type every fuzz driver shares (tests/fuzz/fuzz_common.h).
+using pony::fuzz::Bytes;
+using pony::fuzz::Gen;
 
 Bytes with_length(const std::string& header, const Bytes& data, uint64_t n) {
   Bytes f(8 + header.size() + data.size());
