@@ -69,4 +69,20 @@ TriMesh make_icosphere(int level, double r) {
   return m;
 }
 
+TriMesh make_occluding_quads() {
+  TriMesh m;
+  m.vertices = Tensor(Shape{11, 3}, {-0.8f, -0.6f, 0.3f, 0.4f, -0.7f, 0.35f, 0.5f, 0.5f, 0.25f, -0.7f, 0.6f, 0.3f,
+                                     -0.2f, -0.9f, -0.3f, 0.9f, -0.8f, -0.35f, 0.8f, 0.2f, -0.3f, -0.3f, 0.3f, -0.25f,
+                                     -0.9f, 0.7f, 0.6f, -0.5f, 0.95f, 0.65f, -0.95f, 0.95f, 0.9f});
+  m.faces = {0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7, 8, 9, 10};
+  return m;
+}
+
+TriMesh make_tetrahedron() {
+  TriMesh m;
+  m.vertices = Tensor(Shape{4, 3}, {0.0f, 0.9f, 0.0f, -0.8f, -0.5f, -0.5f, 0.8f, -0.5f, -0.5f, 0.0f, -0.4f, 0.9f});
+  m.faces = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
+  return m;
+}
+
 PONY_NS_END

@@ -20,5 +20,10 @@ struct TriMesh {
 TriMesh make_torus(int nu, int nv, double major = 1.0, double minor = 0.4, double bumps = 0.0);
 // Icosphere of radius r subdivided `level` times (20 * 4^level faces).
 TriMesh make_icosphere(int level, double r = 1.0);
+// Two overlapping quads at different depths and a tilted triangle crossing neither: an open scene
+// with occlusion edges (11 vertices, 5 faces), within [-1, 1]^3.
+TriMesh make_occluding_quads();
+// A closed tetrahedron within [-1, 1]^3: interior edges between visible faces.
+TriMesh make_tetrahedron();
 
 PONY_NS_END

@@ -36,23 +36,13 @@ struct Mesh {
 };
 
 Mesh quads() {
-  // Two overlapping quads at different depths and a tilted triangle: occlusion edges.
-  Mesh m;
-  m.name = "quads";
-  m.verts = Tensor(Shape{11, 3}, {-0.8f, -0.6f, 0.3f, 0.4f, -0.7f, 0.35f, 0.5f, 0.5f, 0.25f, -0.7f, 0.6f, 0.3f,
-                                  -0.2f, -0.9f, -0.3f, 0.9f, -0.8f, -0.35f, 0.8f, 0.2f, -0.3f, -0.3f, 0.3f, -0.25f,
-                                  -0.9f, 0.7f, 0.6f, -0.5f, 0.95f, 0.65f, -0.95f, 0.95f, 0.9f});
-  m.faces = {0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7, 8, 9, 10};
-  return m;
+  const TriMesh t = make_occluding_quads();  // occlusion edges
+  return {"quads", t.vertices, t.faces};
 }
 
 Mesh tetra() {
-  // Closed: interior edges between visible faces must be left alone.
-  Mesh m;
-  m.name = "tetra";
-  m.verts = Tensor(Shape{4, 3}, {0.0f, 0.9f, 0.0f, -0.8f, -0.5f, -0.5f, 0.8f, -0.5f, -0.5f, 0.0f, -0.4f, 0.9f});
-  m.faces = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
-  return m;
+  const TriMesh t = make_tetrahedron();  // closed: interior edges between visible faces must be left alone
+  return {"tetra", t.vertices, t.faces};
 }
 
 Mesh ico() {

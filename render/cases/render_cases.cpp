@@ -195,22 +195,13 @@ struct Scene {
 };
 
 Scene quads_scene() {
-  // Two overlapping quads at different depths and a tilted triangle crossing neither.
-  Scene s;
-  s.name = "quads";
-  s.verts = Tensor(Shape{11, 3}, {-0.8f, -0.6f, 0.3f, 0.4f, -0.7f, 0.35f, 0.5f, 0.5f, 0.25f, -0.7f, 0.6f, 0.3f,
-                                  -0.2f, -0.9f, -0.3f, 0.9f, -0.8f, -0.35f, 0.8f, 0.2f, -0.3f, -0.3f, 0.3f, -0.25f,
-                                  -0.9f, 0.7f, 0.6f, -0.5f, 0.95f, 0.65f, -0.95f, 0.95f, 0.9f});
-  s.faces = {0, 1, 2, 0, 2, 3, 4, 5, 6, 4, 6, 7, 8, 9, 10};
-  return s;
+  const TriMesh t = make_occluding_quads();
+  return {"quads", t.vertices, t.faces};
 }
 
 Scene tetra_scene() {
-  Scene s;
-  s.name = "tetra";
-  s.verts = Tensor(Shape{4, 3}, {0.0f, 0.9f, 0.0f, -0.8f, -0.5f, -0.5f, 0.8f, -0.5f, -0.5f, 0.0f, -0.4f, 0.9f});
-  s.faces = {0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2};
-  return s;
+  const TriMesh t = make_tetrahedron();
+  return {"tetra", t.vertices, t.faces};
 }
 
 Scene ico_scene() {
