@@ -41,7 +41,7 @@ cv::Mat input_image(const Tensor& rgb, int n, int size) {
 
 }  // namespace
 
-PonymationModel::PonymationModel(const config::RunConfig& config, bool dino_tokens)
+PonymationModel::PonymationModel(const config::RunConfig& config, bool dino_tokens, bool with_vae)
     : config_(config), viewpoint_options_(viewpoint_options(config)), init_rng_(config.train.seed) {
   config::validate(config_);
   perspective_.fov_y_deg = config_.pose.fov_y_deg;
@@ -49,7 +49,13 @@ PonymationModel::PonymationModel(const config::RunConfig& config, bool dino_toke
   encoder_ = std::make_unique<Encoder>(store_, config_.encoder, config_.render.image_size, dino_tokens, init_rng_);
   shape_ = std::make_unique<ShapeModel>(store_, shape_model_options(config_), init_rng_);
   appearance_ = std::make_unique<Appearance>(store_, appearance_options(config_), init_rng_);
+  if (with_vae) vae_ = std::make_unique<MotionVAE>(store_.scope("vae"), motion_vae_options(config_), init_rng_);
   store_.finalize();
+}
+
+const MotionVAE& PonymationModel::vae() const {
+  PONY_CHECK(vae_ != nullptr, "model: this model has no motion VAE (it was not trained with stage 2)");
+  return *vae_;
 }
 
 Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training) {

@@ -9,7 +9,8 @@
 //   render: rasterize, texture/feature fields on covered pixels, diffuse shading, soft mask
 //   compute_losses: REFERENCE.md section 9 with the config's weights and the schedule's gates
 // Parameters live in one store under "encoder", "sdf", "deform", "articulation", "texture",
-// "feature_field" and "light". Stage 1 with train.stage1.trainable = "articulation" trains only
+// "feature_field" and "light", and, for stage 2 and inference (with_vae), the motion VAE under
+// "vae" (registered last, so the reconstruction parameters keep their layout and initial values). Stage 1 with train.stage1.trainable = "articulation" trains only
 // the articulation network (the released code); "all" trains everything (the paper).
 #pragma once
 #include <cstdint>
@@ -18,6 +19,7 @@
 #include "core/config/run_config.h"
 #include "core/model/appearance.h"
 #include "core/model/encoder.h"
+#include "core/model/motion_vae.h"
 #include "core/model/shape_model.h"
 #include "core/model/viewpoint.h"
 #include "core/train/phase_driver.h"
@@ -38,7 +40,8 @@ class PonymationModel : public StepModel {
  public:
   // dino_tokens: the data carries cached frozen-ViT tokens (FrameBatch.tokens); decides the
   // encoder kind when config.encoder.kind is "auto".
-  PonymationModel(const config::RunConfig& config, bool dino_tokens);
+  // with_vae: also the stage-2 motion VAE (motion_vae_options(config)) under "vae".
+  PonymationModel(const config::RunConfig& config, bool dino_tokens, bool with_vae = false);
 
   ParamStore& params() override { return store_; }
   StepResult step(Tape& tape, const FrameBatch& batch, int64_t iter) override;
@@ -48,6 +51,11 @@ class PonymationModel : public StepModel {
 
   const config::RunConfig& config() const { return config_; }
   const Perspective& perspective() const { return perspective_; }
+  bool has_vae() const { return vae_ != nullptr; }
+  const MotionVAE& vae() const;  // throws unless has_vae()
+  const Encoder& encoder() const { return *encoder_; }
+  const ShapeModel& shape() const { return *shape_; }
+  const Appearance& appearance() const { return *appearance_; }
 
  private:
   config::RunConfig config_;
@@ -58,6 +66,7 @@ class PonymationModel : public StepModel {
   std::unique_ptr<Encoder> encoder_;
   std::unique_ptr<ShapeModel> shape_;
   std::unique_ptr<Appearance> appearance_;
+  std::unique_ptr<MotionVAE> vae_;
 };
 
 }  // namespace pony::train
