@@ -12,6 +12,7 @@
 #include "core/train/checkpoints.h"
 #include "core/train/stack_clips.h"
 #include "nn/checkpoint.h"
+#include "nn/safetensors.h"
 
 namespace pony::train {
 
@@ -23,7 +24,11 @@ LoadedModel load_model(const fs::path& path) {
   const CheckpointState state = read_checkpoint_state(out.checkpoint.string());
   PONY_CHECK(!state.config.empty(), "checkpoint ", out.checkpoint.string(), " holds no config");
   const config::RunConfig cfg = config::apply_json(config::RunConfig{}, state.config, out.checkpoint.string());
-  out.model = std::make_unique<PonymationModel>(cfg, false);
+  // A checkpoint from stage 2 on also holds the motion VAE ("vae.*" tensors).
+  const SafeTensors file = SafeTensors::load(out.checkpoint.string());
+  const bool with_vae = std::any_of(file.entries().begin(), file.entries().end(),
+                                    [](const SafeTensorEntry& e) { return e.name.rfind("vae.", 0) == 0; });
+  out.model = std::make_unique<PonymationModel>(cfg, false, with_vae);
   load_checkpoint(out.checkpoint.string(), out.model->params());
   out.iter = state.iteration;
   return out;

@@ -19,7 +19,8 @@ struct LoadedModel {
 };
 
 // `path`: a run directory, its checkpoints/ folder, `last`, a sidecar or a .safetensors file
-// (resolve_checkpoint). The config is the one stored in the checkpoint.
+// (resolve_checkpoint). The config is the one stored in the checkpoint; the model has the motion
+// VAE (has_vae()) when the checkpoint holds "vae.*" parameters.
 LoadedModel load_model(const std::filesystem::path& path);
 
 // Every frame of root/split in order (single frames, no flip), `batch` frames per forward pass.
