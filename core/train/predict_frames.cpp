@@ -121,10 +121,16 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
       for (int64_t v = 0; v < V; ++v) to_camera(m, posed.data() + (int64_t(k) * V + v) * 3, &p.vertices_cam[size_t(v) * 3]);
       p.faces = r.base.faces;
       p.fov_y_deg = model.perspective().fov_y_deg;
-      p.image_size = size;
-      p.mask = cv::Mat(size, size, CV_8UC1);
-      for (int64_t i = 0; i < int64_t(size) * size; ++i)
-        p.mask.data[i] = uint8_t(std::clamp(double(mask[int64_t(k) * size * size + i]) * 255.0 + 0.5, 0.0, 255.0));
+      // Predictions are stated at the dataset's resolution (the camera is the same, only the pixel
+      // grid differs). A model that renders smaller (the cpu preset's 128 on 256 data) leaves
+      // the mask empty, so that the metrics render its mesh at the ground truth's resolution
+      // rather than compare masks resampled from a coarser grid.
+      p.image_size = index.image_size > 0 ? index.image_size : size;
+      if (p.image_size == size) {
+        p.mask = cv::Mat(size, size, CV_8UC1);
+        for (int64_t i = 0; i < int64_t(size) * size; ++i)
+          p.mask.data[i] = uint8_t(std::clamp(double(mask[int64_t(k) * size * size + i]) * 255.0 + 0.5, 0.0, 255.0));
+      }
       p.joints_cam.resize(size_t(J) * 3);
       for (int64_t j = 0; j < J; ++j) {
         const real* b = bones.data() + (int64_t(k) * J + j) * 6;

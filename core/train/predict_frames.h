@@ -1,6 +1,7 @@
 // predict_frames.h: a trained model's per-frame reconstructions of a dataset split, as the
 // prediction records of core/eval (posed mesh and bone midpoints in camera coordinates, the
-// rendered mask, the predicted viewpoint's azimuth), and loading a model from a checkpoint.
+// rendered mask when the model renders at the dataset's resolution, the predicted viewpoint's azimuth),
+// and loading a model from a checkpoint.
 #pragma once
 #include <filesystem>
 #include <memory>
