@@ -117,17 +117,19 @@ bool ThreadPool::claim(int64_t* chunk) {
   }
 }
 
+void ThreadPool::run_and_count(int64_t c) {
+  run_chunk(c);
+  // seq_cst pairs with the caller's store of caller_sleeping_ (a Dekker handshake): either the
+  // caller sees pending_ == 0 before sleeping or we see it asleep and wake it.
+  if (pending_.fetch_sub(1) == 1 && caller_sleeping_.load()) {
+    std::lock_guard<std::mutex> lk(mu_);
+    done_.notify_all();
+  }
+}
+
 void ThreadPool::run_claimed() {
   int64_t c;
-  while (claim(&c)) {
-    run_chunk(c);
-    // seq_cst pairs with the caller's store of caller_sleeping_ (a Dekker handshake): either the
-    // caller sees pending_ == 0 before sleeping or we see it asleep and wake it.
-    if (pending_.fetch_sub(1) == 1 && caller_sleeping_.load()) {
-      std::lock_guard<std::mutex> lk(mu_);
-      done_.notify_all();
-    }
-  }
+  while (claim(&c)) run_and_count(c);
 }
 
 void ThreadPool::run(int64_t begin, int64_t end, int64_t chunks, Trampoline fn, void* ctx) {
@@ -141,12 +143,15 @@ void ThreadPool::run(int64_t begin, int64_t end, int64_t chunks, Trampoline fn, 
   chunks_ = chunks;
   pending_.store(static_cast<int>(chunks), std::memory_order_relaxed);
   const uint64_t seq = (work_.load(std::memory_order_relaxed) >> kSeqShift) + 1;
-  work_.store((seq << kSeqShift) | (static_cast<uint64_t>(chunks) << kChunksShift));  // seq_cst: pairs with sleepers_
+  // Chunk 0 is the caller's, reserved before publication (next = 1): the caller always does its
+  // share of its own job, even when it is preempted and spinning workers would take every chunk.
+  work_.store((seq << kSeqShift) | (static_cast<uint64_t>(chunks) << kChunksShift) | 1);  // seq_cst: pairs with sleepers_
   if (sleepers_.load() > 0) {
     std::lock_guard<std::mutex> lk(mu_);
     wake_.notify_all();
   }
   in_worker_ = true;
+  run_and_count(0);
   run_claimed();
   in_worker_ = false;
   auto done = [this] { return pending_.load(std::memory_order_acquire) == 0; };

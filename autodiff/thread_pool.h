@@ -55,6 +55,7 @@ class ThreadPool {
   void run_chunk(int64_t c);
   bool claim(int64_t* chunk);
   void run_claimed();
+  void run_and_count(int64_t c);  // run chunk c and count it done
 
   std::vector<std::thread> workers_;
   // Dispatch is lock-free on the hot path. The caller publishes a job in work_ =
