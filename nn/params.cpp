@@ -194,7 +194,8 @@ int ParamStore::unfreeze(std::string_view prefix) {
 
 void ParamStore::zero_grad() {
   check_finalized("ParamStore::zero_grad");
-  std::memset(static_cast<void*>(grads_.data()), 0, grads_.size() * sizeof(real));
+  // An empty store has no buffer: memset(nullptr, 0, 0) is undefined (UBSan reports it).
+  if (!grads_.empty()) std::memset(static_cast<void*>(grads_.data()), 0, grads_.size() * sizeof(real));
 }
 
 std::span<real> ParamStore::values() {

@@ -2,6 +2,8 @@
 #include "core/data/dataset_format.h"
 
 #include <cmath>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <system_error>
@@ -192,7 +194,13 @@ void write_text_atomic(const std::filesystem::path& path, const std::string& tex
     PONY_CHECK(out.good(), "cannot write ", tmp.string());
     out << text;
     out.flush();
-    PONY_CHECK(out.good(), "writing ", tmp.string(), " failed");
+    if (!out.good()) {
+      // A full disk: give the space back and leave no temporary behind, only the error.
+      out.close();
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      PONY_CHECK(false, "writing ", path.string(), " failed (", std::strerror(errno), "); it was left as it was");
+    }
   }
   rename_into_place(tmp, path);
 }

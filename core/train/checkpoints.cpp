@@ -136,8 +136,40 @@ CheckpointInfo Checkpoints::save(const ParamStore& store, const Adam* optim, int
   // A stale sidecar from an earlier attempt at this step must not vouch for the new file.
   std::error_code ec;
   fs::remove(sidecar, ec);
+  remove_temporaries();
   save_checkpoint(file.string(), store, optim, iter, rng, config_json);
+  CheckpointInfo info;
+  try {
+    info = vouch_for(file, sidecar, optim, iter, rng, phase, phase_begin);
+  } catch (const std::exception& e) {
+    // The file is complete but nothing vouches for it: remove it (and the sidecar's temporary)
+    // so that a full disk gets its space back and the next start sees no incomplete step.
+    fs::remove(sidecar, ec);
+    fs::remove(file, ec);
+    remove_temporaries();
+    throw Error(file.string() + ": checkpoint not written (" + e.what() + "); the previous checkpoints are unchanged");
+  }
+  prune();
+  point_last(file);
+  return info;
+}
 
+void Checkpoints::remove_temporaries() const {
+  // A kill inside a write leaves these (safetensors: step_<iter>.safetensors.tmp-<pid>-<n>;
+  // sidecar: step_<iter>.tmp.json; pointer: last.tmp-<pid> or last.tmp). One process writes a run's
+  // checkpoints, so any temporary seen here is stale.
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (const auto& e : fs::directory_iterator(dir_, ec)) {
+    const std::string name = e.path().filename().string();
+    const bool ours = name.rfind("step_", 0) == 0 || name.rfind("last.tmp", 0) == 0;
+    if (ours && name.find(".tmp") != std::string::npos) stale.push_back(e.path());
+  }
+  for (const fs::path& p : stale) fs::remove(p, ec);
+}
+
+CheckpointInfo Checkpoints::vouch_for(const fs::path& file, const fs::path& sidecar, const Adam* optim, int64_t iter,
+                                      const Rng& rng, const std::string& phase, int64_t phase_begin) {
   CheckpointInfo info;
   info.file = file;
   info.sidecar = sidecar;
@@ -161,8 +193,6 @@ CheckpointInfo Checkpoints::save(const ParamStore& store, const Adam* optim, int
   j["optimizer"] = optim ? std::string(optim->kind()) + " state in " + file.filename().string() + " (optim.* tensors)"
                          : std::string("none");
   data::write_text_atomic(sidecar, j.dump(2) + "\n");
-  prune();
-  point_last(file);
   return info;
 }
 

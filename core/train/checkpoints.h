@@ -8,10 +8,11 @@
 //                            "optimizer"}: written after the safetensors file is complete
 //   last                     symlink to the newest complete step_<iter>.safetensors (a text file
 //                            holding that name where symlinks are not available)
-// Write order: safetensors (temp + rename) -> read back and checksum -> sidecar (temp + rename)
-// -> prune to the K newest -> `last` (temp + rename). A checkpoint is complete when its sidecar
-// parses and the file's size and FNV-1a 64 checksum match it, so a kill at any moment leaves
-// the previous checkpoint usable and `last` never names an incomplete one.
+// Write order: remove temporaries a killed save left -> safetensors (temp + rename) -> read back
+// and checksum -> sidecar (temp + rename; if this fails, e.g. on a full disk, the new file is
+// removed again) -> prune to the K newest -> `last` (temp + rename). A checkpoint is complete
+// when its sidecar parses and the file's size and FNV-1a 64 checksum match it, so a kill at any
+// moment leaves the previous checkpoint usable and `last` never names an incomplete one.
 #pragma once
 #include <array>
 #include <cstdint>
@@ -47,7 +48,8 @@ class Checkpoints {
   Checkpoints(std::filesystem::path dir, int keep, Warn warn = {});
 
   // Writes step_<iter> (see the write order above) and returns its info. Errors (I/O, a full
-  // disk) throw pony::Error naming the file; the previous checkpoints and `last` stay intact.
+  // disk) throw pony::Error naming the file; the previous checkpoints and `last` stay intact and
+  // the failed step leaves no file. Temporaries left by a killed earlier save are removed first.
   CheckpointInfo save(const ParamStore& store, const Adam* optim, int64_t iter, const Rng& rng,
                       const std::string& phase, int64_t phase_begin, const std::string& config_json);
 
@@ -63,6 +65,11 @@ class Checkpoints {
   std::filesystem::path last_pointer() const { return dir_ / "last"; }
 
  private:
+  // The sidecar for a safetensors file just written.
+  static CheckpointInfo vouch_for(const std::filesystem::path& file, const std::filesystem::path& sidecar,
+                                  const Adam* optim, int64_t iter, const Rng& rng, const std::string& phase,
+                                  int64_t phase_begin);
+  void remove_temporaries() const;
   void prune() const;
   void point_last(const std::filesystem::path& file) const;
   std::filesystem::path dir_;

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "autodiff/error.h"
+#include "core/config/run_config.h"
 #include "core/data/dataset_format.h"
 
 namespace pony::train {
@@ -125,7 +126,11 @@ RunDir RunDir::resume(const fs::path& root, const std::string& config_json) {
   PONY_CHECK(in.good(), "resume: ", cfg.string(), " not found: ", root.string(), " is not a run directory");
   std::stringstream ss;
   ss << in.rdbuf();
-  const std::vector<std::string> diffs = config_differences(ss.str(), config_json);
+  // A run written by an older version lacks the fields added since: read through the current
+  // defaults, they compare equal unless the new configuration changes them.
+  json stored = json::parse(config::to_json(config::RunConfig{}));
+  stored.merge_patch(parse_config(ss.str(), "run's"));
+  const std::vector<std::string> diffs = config_differences(stored.dump(), config_json);
   if (!diffs.empty()) {
     std::string msg;
     for (size_t i = 0; i < diffs.size() && i < 20; ++i) msg += "\n  " + diffs[i];

@@ -7,6 +7,7 @@
 #include <memory>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "autodiff/error.h"
@@ -63,6 +64,24 @@ TEST(RunDir, ResumeAcceptsScheduleEditsAndRejectsChangesThatAlterTraining) {
   EXPECT_NE(msg.find("loss.mask: 10.0 -> 3.0"), std::string::npos) << msg;
   EXPECT_NE(msg.find("train.pretrain.lr"), std::string::npos) << msg;
   EXPECT_TRUE(config_differences(config::to_json(c), config::to_json(longer)).empty());
+}
+
+// A run written before a field existed resumes when the new configuration keeps that field at its
+// default, and is refused when it changes it.
+TEST(RunDir, ResumeReadsAnOlderRunsMissingFieldsAsDefaults) {
+  TempDir tmp;
+  const config::RunConfig c = config::preset_config("tiny");
+  nlohmann::json old = nlohmann::json::parse(config::to_json(c));
+  ASSERT_TRUE(old["loss"].contains("eikonal"));
+  old["loss"].erase("eikonal");
+  const fs::path root = tmp.path() / "run";
+  RunDir::create(root, old.dump());
+  EXPECT_NO_THROW(RunDir::resume(root, config::to_json(c)));
+  RunDir::create(tmp.path() / "run2", old.dump());
+  config::RunConfig changed = c;
+  changed.loss.eikonal = c.loss.eikonal + 1;
+  const std::string msg = what_of([&] { RunDir::resume(tmp.path() / "run2", config::to_json(changed)); });
+  EXPECT_NE(msg.find("loss.eikonal"), std::string::npos) << msg;
 }
 
 TEST(RunDir, LogRoundTripsSkipsTornLinesAndTruncatesOnResume) {
