@@ -28,6 +28,9 @@ class ParamVars {
   ParamVars(Tape& tape, ParamStore& store, std::span<const Var> vars);
 
   Tape& tape() const { return *tape_; }
+  // True when parameters are bound from their stores on demand (the first constructor), so that
+  // a ParamVars on another tape gives the same values; false for explicit Vars.
+  bool binds_from_store() const { return store_ == nullptr; }
   Var operator()(ParamStore& store, Param& p) const;
   // An optional parameter: empty Var for nullptr.
   Var operator()(ParamStore& store, Param* p) const { return p ? (*this)(store, *p) : Var{}; }

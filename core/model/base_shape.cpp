@@ -70,13 +70,41 @@ double BaseShape::sample_jitter(Rng& rng) const {
   return double(sample_grid_jitter(rng, real(o_.jitter), real(o_.spatial_scale)));
 }
 
+void BaseShape::sdf_values(const ParamVars& pv, const Tensor& positions, std::span<real> out) const {
+  NoGradGuard no_grad;
+  const int64_t V = positions.shape()[0];
+  if (!pv.binds_from_store()) {
+    // Explicit parameter Vars (gradient checks perturb them): evaluate on their tape in one go.
+    Var s = sdf(pv, pv.tape().constant(positions));
+    std::copy(s.data(), s.data() + V, out.begin());
+    return;
+  }
+  // The paper's 256 grid has 2.2M vertices: one pass would keep every layer's [V,256] output
+  // on the tape (GBs). Chunks on a scratch tape, cleared after each, bound it to one chunk's worth.
+  constexpr int64_t kChunk = 32768;
+  Tape& scratch = *scratch_;
+  Tensor chunk;
+  for (int64_t b = 0; b < V; b += kChunk) {
+    const int64_t n = std::min(kChunk, V - b);
+    if (chunk.numel() != n * 3) chunk = Tensor(Shape{n, 3});
+    std::copy(positions.data() + 3 * b, positions.data() + 3 * (b + n), chunk.data());
+    scratch.clear();
+    const ParamVars spv(scratch);
+    Var s = sdf(spv, scratch.constant(chunk));
+    std::copy(s.data(), s.data() + n, out.begin() + b);
+  }
+  scratch.clear();
+}
+
 BaseMesh BaseShape::extract(const ParamVars& pv, int grid_res, double jitter_u) const {
   Tape& tape = pv.tape();
   const TetGrid& g = grid(grid_res);
   const Tensor positions = jitter_u != 0 ? jittered_vertices(g, real(jitter_u)) : g.vertices;
   const int64_t V = g.num_vertices();
   BaseMesh mesh;
-  const bool sparse = o_.sparse_gradient && Tape::grad_enabled();
+  // Without gradient (inference, evaluation) the two-pass path is also the cheap one: its first
+  // pass runs in chunks on a scratch tape, so memory does not grow with the grid.
+  const bool sparse = o_.sparse_gradient || !Tape::grad_enabled();
   if (!sparse) {
     Var P = tape.constant(positions);
     Var s = reshape(sdf(pv, P), {V});
@@ -89,11 +117,7 @@ BaseMesh BaseShape::extract(const ParamVars& pv, int grid_res, double jitter_u) 
   }
   // Pass 1: signs and values everywhere, no gradient.
   std::vector<real> values(static_cast<size_t>(V));
-  {
-    NoGradGuard no_grad;
-    Var s = sdf(pv, tape.constant(positions));
-    std::copy(s.data(), s.data() + V, values.begin());
-  }
+  sdf_values(pv, positions, values);
   DmtetTopology topo = dmtet_topology(values, g.tets);
   PONY_CHECK(topo.num_vertices() > 0, "BaseShape::extract: the SDF has no zero crossing on the ", grid_res,
              " grid (every vertex ", values[0] > 0 ? "inside" : "outside", "), so there is no surface");

@@ -13,7 +13,9 @@
 // gradient, only to find the surface; it is then re-evaluated with gradient at the end points of
 // the sign-changing edges only and carries the first pass's exact values (sdf_exact.h), so the
 // mesh is bit-identical to the dense path and the gradient equal (only those end points reach
-// the surface), at a fraction of the tape memory and backward cost.
+// the surface), at a fraction of the tape memory and backward cost. Without gradient the same
+// two passes run (whatever sparse_gradient says), and the first one goes in chunks on a scratch
+// tape, so that extracting the paper's 256 grid needs one chunk's activations, not 2.2M vertices'.
 // An SDF with no zero crossing on the grid (all inside or all outside) throws pony::Error: there
 // is no mesh to render, and continuing would silently train nothing.
 // Shapes: points [P,3] -> sdf [P,1]; BaseMesh vertices [V,3], faces [F*3].
@@ -21,6 +23,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <span>
 
 #include "core/config/run_config.h"
 #include "core/model/model_types.h"
@@ -50,6 +53,8 @@ class BaseShape {
 
   // SDF at points [P,3] -> [P,1].
   Var sdf(const ParamVars& pv, Var points) const;
+  // SDF values at positions [P,3] without gradient, into out (P values); see extract().
+  void sdf_values(const ParamVars& pv, const Tensor& positions, std::span<real> out) const;
   // Forward-mode version for the Eikonal term: value [P,1], tangent [P,3,1].
   Dual sdf(const ParamVars& pv, const Dual& points) const;
 
@@ -76,6 +81,8 @@ class BaseShape {
   EllipsoidPrior prior_;
   // Shared so that copies of a BaseShape share the cache.
   std::shared_ptr<std::map<int, TetGrid>> grids_ = std::make_shared<std::map<int, TetGrid>>();
+  // The chunked first pass's tape, kept so that its arena is reused from step to step.
+  std::shared_ptr<Tape> scratch_ = std::make_shared<Tape>();
 };
 
 PONY_NS_END
