@@ -1,6 +1,8 @@
 // tape.cpp: recording and the reverse sweep; see tape.h.
 #include "autodiff/tape.h"
 
+#include "autodiff/profile.h"
+
 #include <algorithm>
 #include <cstring>
 
@@ -96,6 +98,7 @@ Var Tape::record(const char* op, const Shape& shape, std::span<const Var> inputs
   n.requires_grad = needs && grad_enabled() && backward != nullptr;
   n.backward = n.requires_grad ? backward : nullptr;
   n.value = alloc(shape.numel());
+  n.part = static_cast<uint8_t>(profile::current_part());
   nodes_.push_back(n);
   return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
 }
@@ -123,10 +126,45 @@ void Tape::backward(Var out, const real* seed) {
   if (!g) return;  // nothing on the way to `out` needs a gradient
   const int64_t n = out.numel();
   for (int64_t i = 0; i < n; ++i) g[i] += seed[i];
+  if (profile::active_session()) [[unlikely]] {
+    backward_profiled(out.id);
+    return;
+  }
   // Reverse topological order is reverse recording order: a plain loop, no recursion.
   for (int32_t i = out.id; i >= 0; --i) {
     const Node& nd = nodes_[static_cast<size_t>(i)];
     if (nd.backward && nd.grad) nd.backward(*this, nd);
+  }
+}
+
+// The same sweep, charging each record's backward to the part it was recorded under. The clock is
+// read only where the part changes between consecutive records, so long runs of one part cost
+// one mark.
+void Tape::backward_profiled(int32_t from) {
+  profile::ProfileSession& session = *profile::active_session();
+  // Restores the forward bins and the caller's part even when a backward function throws.
+  struct Sweep {
+    profile::ProfileSession& s;
+    profile::Part caller = profile::current_part();
+    explicit Sweep(profile::ProfileSession& session) : s(session) {
+      s.charge();
+      s.set_backward(true);
+    }
+    ~Sweep() {
+      s.charge();
+      s.set_backward(false);
+      profile::detail::g_part = caller;
+    }
+  } sweep(session);
+  for (int32_t i = from; i >= 0; --i) {
+    const Node& nd = nodes_[static_cast<size_t>(i)];
+    if (!(nd.backward && nd.grad)) continue;
+    const auto part = static_cast<profile::Part>(nd.part);
+    if (part != profile::current_part()) {
+      session.charge();
+      profile::detail::g_part = part;
+    }
+    nd.backward(*this, nd);
   }
 }
 

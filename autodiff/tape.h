@@ -46,6 +46,7 @@ struct Node {
   int32_t in_count = 0;
   bool requires_grad = false;
   bool external_grad = false;        // grad points into a parameter's buffer
+  uint8_t part = 0;                  // profile::Part current when recorded (autodiff/profile.h)
   alignas(16) unsigned char attrs[kAttrBytes];
   int64_t numel() const { return shape.numel(); }
 };
@@ -127,6 +128,7 @@ class Tape {
 
  private:
   Var push_leaf(const char* op, const Shape& shape, bool requires_grad);
+  void backward_profiled(int32_t from);  // the sweep with per-part timing (a profile session is open)
   std::vector<Node> nodes_;
   std::vector<int32_t> input_ids_;
   Arena arena_;

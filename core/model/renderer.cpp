@@ -6,6 +6,7 @@
 #include <string>
 
 #include "autodiff/ops.h"
+#include "autodiff/profile.h"
 #include "render/interpolate.h"
 #include "render/rasterize.h"
 #include "render/shading.h"
@@ -74,6 +75,8 @@ RenderOutput render(const ParamVars& pv, const Appearance& appearance, Var posed
   Tape& t = pv.tape();
   const int S = cfg.image_size, s = cfg.spp;
 
+  // Step-profile parts (autodiff/profile.h): rasterization and G-buffer reads vs the shading MLPs.
+  profile::PartScope part(profile::Part::kRaster);
   Var clip = project_vertices(posed, camera_mvp(w2c, perspective));
   Var rast = rasterize(clip, faces, RasterOptions{S * s, S * s, 1, RasterBackend::kAuto});
   const PixelList pixels = covered_pixels(rast);
@@ -88,14 +91,15 @@ RenderOutput render(const ParamVars& pv, const Appearance& appearance, Var posed
 
   Var canonical = interpolate_pixels(base.vertices, rast, faces, pixels);           // [P,3]
   Var point_feat = index_select(feat_out, 0, pixel_views(t, pixels));               // [P,F]
-  Var albedo = appearance.albedo(pv, canonical, point_feat);                        // [P,3]
-  Var features = appearance.features(pv, canonical);                                // [P,C]
-
   Var rotation, campos;
   camera_of(w2c, rotation, campos);
   Var pos = interpolate_pixels(posed, rast, faces, pixels);
   Var n_geom = gather_face_values(face_normals(posed, faces), rast, pixels);
   Var n_smooth = interpolate_pixels(vertex_normals(posed, faces), rast, faces, pixels);
+
+  part.switch_to(profile::Part::kShading);
+  Var albedo = appearance.albedo(pv, canonical, point_feat);                        // [P,3]
+  Var features = appearance.features(pv, canonical);                                // [P,C]
   Var light = extras.light.valid() ? extras.light : appearance.light(pv, feat_out);
   PONY_CHECK(light.ndim() == 2 && light.shape()[0] == N && light.shape()[1] == 5, "render: light ", light.shape().str(),
              ", expected [", N, ",5]");

@@ -5,6 +5,7 @@
 
 #include "autodiff/error.h"
 #include "autodiff/ops.h"
+#include "autodiff/profile.h"
 #include "core/model/losses.h"
 #include "core/model/renderer.h"
 
@@ -64,12 +65,18 @@ Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch,
              config_.render.image_size, " (render.image_size)");
   const ParamVars pv(tape);
   Reconstruction r;
+  // Parts for the step profile (autodiff/profile.h); render() splits raster from shading itself.
+  profile::PartScope part(profile::Part::kEncoder);
   r.encoder = encode(pv, *encoder_, batch);
+  part.switch_to(profile::Part::kViewpoint);
   r.viewpoint = predict_viewpoint(r.encoder.pose_raw, iter, viewpoint_options_);
+  part.switch_to(profile::Part::kSdf);
   Rng* rng = context().rng;
   const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
   r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);
+  part.switch_to(profile::Part::kDeform);
   r.meshes = shape_forward(pv, *shape_, r.base, r.encoder, r.viewpoint.w2c, perspective_, batch.B, batch.T, iter);
+  part.switch_to(profile::Part::kRaster);
   r.render = render(pv, *appearance_, r.meshes.posed, r.base, r.viewpoint.w2c, r.encoder.feat_out, config_.render,
                     perspective_);
   return r;
@@ -79,6 +86,7 @@ StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t it
   const ParamVars pv(tape);
   Reconstruction r = reconstruct(tape, batch, iter, true);
 
+  profile::PartScope part(profile::Part::kLosses);
   LossInputs in;
   in.batch = &batch;
   in.render = &r.render;
@@ -93,7 +101,11 @@ StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t it
   in.deformation = iter >= config_.schedule.deform_iter ? r.meshes.deformation : Var{};
   in.pose6 = batch.T > 1 ? r.viewpoint.pose6 : Var{};
   Rng* rng = context().rng;
-  if (config_.loss.eikonal > 0 && rng) in.eikonal = shape_->base.eikonal(pv, r.base, *rng);
+  if (config_.loss.eikonal > 0 && rng) {
+    part.switch_to(profile::Part::kSdf);  // the eikonal term is SDF MLP work (its gradient queries)
+    in.eikonal = shape_->base.eikonal(pv, r.base, *rng);
+    part.switch_to(profile::Part::kLosses);
+  }
   LossOptions lo;
   lo.arti_reg_on = iter >= config_.schedule.arti_reg_iter;
   const LossResult losses = compute_losses(in, config_.loss, lo);
@@ -101,6 +113,7 @@ StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t it
   StepResult out;
   out.total = losses.total;
   out.terms = losses.terms;
+  part.switch_to(profile::Part::kOther);
   if (context().want_vis) {
     const int size = batch.H;
     const RenderVis v = render_vis(*appearance_, r.meshes.posed.value(), r.base.vertices.value(), r.base.faces,
