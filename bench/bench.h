@@ -115,5 +115,7 @@ Result bench_dmtet_128(const Context& ctx);
 Result bench_tape_overhead(const Context& ctx);
 Result bench_mlp_fwd_bwd(const Context& ctx);
 Result bench_vit_s8_256(const Context& ctx);
+Result bench_train_step_cpu(const Context& ctx);
+Result bench_train_step_paper(const Context& ctx);
 
 }  // namespace pony::bench

@@ -18,6 +18,10 @@ const std::vector<Benchmark>& registry() {
       {"dmtet_128", "the same on the 128 grid, ms", bench_dmtet_128},
       {"vit_s8_256", "DINO ViT-S/8 forward on one 256x256 image (1025 tokens), random weights, ms",
        bench_vit_s8_256},
+      {"train_step_cpu", "one stage-1 iteration (cpu preset, B x T frames) split by part, plus pretrain's, ms",
+       bench_train_step_cpu},
+      {"train_step_paper", "one stage-1 iteration at the paper preset (256^2, T 10, grid 256; 128 below 32 GB free), by part, ms",
+       bench_train_step_paper},
   };
   return list;
 }

@@ -2,7 +2,7 @@
 # loader), features/ (ViT features and PCA feat16), zeroad/ (0 A.D. asset readers), synth/
 # (procedural animals, the synthetic video renderer), prep/ (real-video preprocessing), model/
 # (the model parts as tape ops, both precisions), train/ (run directory, checkpoints, plots, the
-# phase driver), eval/ (the metrics of `pony eval`); later infer/.
+# phase driver), eval/ (the metrics of `pony eval`), infer/ (`pony sample` and `pony animate`).
 # Data code does not differentiate anything, so these libraries are built once, in float, and
 # link the float render library (pony_core_add_library). Headers install under
 # include/ponymation/core/<name>/ and are included as "core/<name>/file.h".
@@ -39,3 +39,4 @@ add_subdirectory(prep)
 add_subdirectory(model)
 add_subdirectory(train)
 add_subdirectory(eval)
+add_subdirectory(infer)

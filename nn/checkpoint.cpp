@@ -106,7 +106,8 @@ void save_checkpoint(const std::string& path, const ParamStore& store, const Ada
 
 CheckpointState read_checkpoint_state(const std::string& path) { return parse_state(SafeTensors::load(path)); }
 
-CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam* optim, Rng* rng) {
+CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam* optim, Rng* rng,
+                                const std::vector<std::string>& allow_missing_prefixes) {
   PONY_CHECK(store.finalized(), "load_checkpoint '", path, "': the ParamStore is not finalized");
   PONY_CHECK(!optim || &optim->store() == &store, "load_checkpoint '", path,
              "': the optimizer belongs to another ParamStore");
@@ -114,6 +115,13 @@ CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam
   const std::string src = "checkpoint '" + path + "': ";
   const CheckpointState state = parse_state(st);
 
+  // Parameters the file lacks but may lack: left as they are, values and optimizer state alike.
+  auto skipped = [&](const Param& p) {
+    if (st.find(p.name()) != nullptr) return false;
+    for (const std::string& prefix : allow_missing_prefixes)
+      if (!prefix.empty() && ParamStore::name_has_prefix(p.name(), prefix)) return true;
+    return false;
+  };
   std::vector<std::string> problems;
   auto check_tensor = [&](const std::string& name, const Param& p, const char* what) {
     const SafeTensorEntry* e = st.find(name);
@@ -126,7 +134,8 @@ CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam
       problems.push_back(std::string(what) + " '" + name + "' has dtype " + dtype_name(e->dtype));
     }
   };
-  for (const Param& p : store) check_tensor(p.name(), p, "parameter");
+  for (const Param& p : store)
+    if (!skipped(p)) check_tensor(p.name(), p, "parameter");
   for (const SafeTensorEntry& e : st.entries()) {
     if (e.name.rfind(kOptimPrefix, 0) == 0) {
       if (!optim) continue;
@@ -152,6 +161,7 @@ CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam
       }
       PONY_CHECK(steps.is_object(), src, "metadata 'optim.steps' must be a JSON object");
       for (const Param& p : store) {
+        if (skipped(p)) continue;
         check_tensor(m_name(p.name()), p, "optimizer tensor");
         check_tensor(v_name(p.name()), p, "optimizer tensor");
         auto s = steps.find(p.name());
@@ -169,10 +179,12 @@ CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam
   }
 
   // Everything is validated: from here on nothing can fail half-way.
-  for (Param& p : store) st.read_into(p.name(), p.values());
+  for (Param& p : store)
+    if (!skipped(p)) st.read_into(p.name(), p.values());
   if (optim) {
     std::vector<real> m, v;
     for (Param& p : store) {
+      if (skipped(p)) continue;
       m.resize(static_cast<size_t>(p.numel()));
       v.resize(static_cast<size_t>(p.numel()));
       st.read_into(m_name(p.name()), m);

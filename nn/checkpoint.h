@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "autodiff/scalar.h"
 #include "autodiff/tensor.h"
@@ -36,7 +37,12 @@ void save_checkpoint(const std::string& path, const ParamStore& store, const Ada
 // All mismatches are reported together, by name. Then restores the values, the optimizer state and
 // (if `rng` is given) the generator, and returns iteration, RNG state and config. An optimizer
 // state in the file is ignored when `optim` is null.
-CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam* optim = nullptr, Rng* rng = nullptr);
+// allow_missing_prefixes: parameters under one of these prefixes (ParamStore::name_has_prefix)
+// that the file does not hold at all keep their current values (and optimizer state), so a
+// stage-2 model with its freshly seeded "vae" can start from a stage-1 checkpoint. Anything else
+// missing, and a wrong shape under a prefix, is still an error.
+CheckpointState load_checkpoint(const std::string& path, ParamStore& store, Adam* optim = nullptr, Rng* rng = nullptr,
+                                const std::vector<std::string>& allow_missing_prefixes = {});
 
 // Only the metadata (iteration, RNG state, config), e.g. to read a run's config before building it.
 CheckpointState read_checkpoint_state(const std::string& path);

@@ -22,7 +22,7 @@ expect() {  # expect STATUS PATTERN ARGS...: run pony ARGS, check status and tha
 
 expect 0 "usage" --help
 expect 0 "usage" -h
-for cmd in info gradcheck bench features prep synth train eval; do
+for cmd in info gradcheck bench features prep synth train eval sample animate; do
   expect 0 "usage: pony $cmd" "$cmd" --help
 done
 expect 2 "unknown command 'no-such-command'" no-such-command
@@ -35,5 +35,7 @@ expect 2 "unknown option --no-such-option" synth --no-such-option
 expect 2 "unknown option --no-such-option" prep --no-such-option
 expect 2 "unknown option --no-such-option" train --no-such-option
 expect 2 "unknown option --no-such-option" eval --no-such-option
+expect 2 "unknown option --no-such-option" sample --no-such-option
+expect 2 "unknown option --no-such-option" animate --no-such-option
 expect 2 "expects an integer\|needs a value\|unknown option" gradcheck --filter
 exit $fail

@@ -6,11 +6,12 @@ target_link_libraries(pony_cli_gradcheck PRIVATE pony_autodiff_cases pony_render
   pony_nn_cases pony_model_cases nlohmann_json::nlohmann_json)
 
 add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp features_command.cpp synth_command.cpp
-  prep_command.cpp train_command.cpp eval_command.cpp
+  prep_command.cpp train_command.cpp eval_command.cpp sample_command.cpp animate_command.cpp
   ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp
-  ${PROJECT_SOURCE_DIR}/bench/bench_dmtet.cpp ${PROJECT_SOURCE_DIR}/bench/bench_vit.cpp)
+  ${PROJECT_SOURCE_DIR}/bench/bench_dmtet.cpp ${PROJECT_SOURCE_DIR}/bench/bench_vit.cpp
+  ${PROJECT_SOURCE_DIR}/bench/bench_train_step.cpp)
 # PONY_SOURCE_DIR: where `pony bench` finds its peer scripts (bench/peers/).
 target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}" PONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(pony PRIVATE ${PONY_FLOAT_LIBS} Eigen3::Eigen pony_cli_gradcheck OpenCL::OpenCL

@@ -34,5 +34,7 @@ int eval_main(const std::vector<std::string>& args);  // in eval_command.cpp
 int train_main(const std::vector<std::string>& args);  // in train_command.cpp
 int synth_main(const std::vector<std::string>& args);  // in synth_command.cpp
 int gradcheck_main(const std::vector<std::string>& args);  // in gradcheck_command.cpp (double precision)
+int animate_main(const std::vector<std::string>& args);  // in animate_command.cpp
+int sample_main(const std::vector<std::string>& args);  // in sample_command.cpp
 
 }  // namespace pony::cli

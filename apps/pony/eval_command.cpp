@@ -1,15 +1,18 @@
 // eval_command.cpp: `pony eval`: a trained model's reconstructions of a dataset split scored
 // against the synthetic ground truth (core/eval): mask IoU, keypoint-transfer PCK@0.1, velocity
 // error and 3D keypoint error (after joint-to-keypoint maps fitted on the training split), and
-// azimuth error, written atomically as metrics.json.
+// azimuth error, written atomically as metrics.json. With --motion also the motion chamfer
+// distance and motion strength of the motion VAE and of three baselines (core/eval/motion_eval.h).
 #include <cstdio>
 #include <string>
 #include <vector>
 
 #include "autodiff/error.h"
 #include "cli.h"
+#include "core/data/dataset_format.h"
 #include "core/eval/eval_types.h"
 #include "core/eval/metrics_json.h"
+#include "core/eval/motion_eval.h"
 #include "core/train/predict_frames.h"
 
 namespace pony::cli {
@@ -19,13 +22,21 @@ namespace {
 void print_help() {
   std::printf(
       "usage: pony eval --model RUN|CHECKPOINT --data DIR --out metrics.json [--split test]\n"
+      "                 [--motion [--samples N] [--seed S] [--frames T] [--strength-samples K]]\n"
       "Reconstructs every frame of the split and of the training split (which fits the joint-to-\n"
       "keypoint maps of the velocity and 3D errors) and writes metrics.json with mask_iou, pck,\n"
       "velocity_error, kp3d_error, azimuth_error_deg and the counts used.\n\n"
       "  --model M   a run directory, its checkpoints/ folder, checkpoints/last or a checkpoint\n"
       "  --data DIR  a dataset with ground truth (_gt.json, as pony synth writes)\n"
       "  --split S   the evaluated split (default test)\n"
-      "  --out F     the metrics file (written atomically)\n");
+      "  --out F     the metrics file (written atomically)\n"
+      "  --motion    also mcd, mcd_static, mcd_random, mcd_recon (px^2 of a 256-px crop) and\n"
+      "              motion_strength (+ _static, _random, _recon; px at 256x256) of the motion VAE;\n"
+      "              the model must hold the VAE (stage 2), else exit 2\n"
+      "  --samples N generated sequences per generator (default 100)\n"
+      "  --seed S    sampling seed (default 0)\n"
+      "  --frames T  window length (default: the shortest test sequence, at most 10)\n"
+      "  --strength-samples K  rendered sequences per generator for motion strength (default 16)\n");
 }
 
 }  // namespace
@@ -36,13 +47,31 @@ int eval_main(const std::vector<std::string>& argv) {
       print_help();
       return 0;
     }
-  Args args(argv, {}, {"model", "data", "out", "split"}, "eval");
+  Args args(argv, {"motion"}, {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples"},
+            "eval");
   PONY_CHECK(args.positional().empty(), "pony eval: unexpected argument '",
              args.positional().empty() ? "" : args.positional()[0], "' (see pony eval --help)");
   const auto model_path = args.get("model"), data_dir = args.get("data"), out = args.get("out");
   PONY_CHECK(model_path && data_dir && out, "pony eval: --model, --data and --out are required (see --help)");
   const std::string split = args.get("split").value_or("test");
   PONY_CHECK(split == "train" || split == "test", "pony eval: --split must be train or test, got '", split, "'");
+  const bool motion = args.has("motion");
+  PONY_CHECK(motion || !(args.has("samples") || args.has("seed") || args.has("frames") || args.has("strength-samples")),
+             "pony eval: --samples, --seed, --frames and --strength-samples need --motion");
+  eval::MotionEvalOptions motion_options;
+  motion_options.samples = args.get_int("samples", motion_options.samples);
+  motion_options.frames = args.get_int("frames", motion_options.frames);
+  motion_options.strength_samples = args.get_int("strength-samples", motion_options.strength_samples);
+  if (const auto seed = args.get("seed")) {
+    const int s = args.get_int("seed", 0);
+    PONY_CHECK(s >= 0, "pony eval: --seed ", *seed, ", expected a non-negative integer");
+    motion_options.seed = uint64_t(s);
+  }
+  PONY_CHECK(motion_options.samples >= 1, "pony eval: --samples ", motion_options.samples, ", expected at least 1");
+  PONY_CHECK(motion_options.frames == 0 || motion_options.frames >= 2, "pony eval: --frames ", motion_options.frames,
+             ", expected at least 2");
+  PONY_CHECK(motion_options.strength_samples >= 1, "pony eval: --strength-samples ", motion_options.strength_samples,
+             ", expected at least 1");
 
   // Ground truth first: a dataset without it fails before any model work.
   const std::vector<eval::FrameTruth> truths = eval::load_split_truth(*data_dir, split);
@@ -50,9 +79,20 @@ int eval_main(const std::vector<std::string>& argv) {
   train::LoadedModel m = train::load_model(*model_path);
   std::fprintf(stderr, "pony eval: model %s (iteration %lld)\n", m.checkpoint.string().c_str(),
                static_cast<long long>(m.iter));
+  // Before any prediction work: --motion samples the stage-2 VAE.
+  PONY_CHECK(!motion || m.model->has_vae(), "pony eval --motion: checkpoint ", m.checkpoint.string(),
+             " has no motion VAE (no vae.* parameters); train stage 2 first");
   const auto train_predictions = train::predict_split(*m.model, m.iter, *data_dir, "train");
   const auto predictions = train::predict_split(*m.model, m.iter, *data_dir, split);
   const eval::EvalReport report = eval::evaluate(train_predictions, train_truths, predictions, truths, {}, split);
+  if (motion) {
+    const eval::MotionEvalResult mr = eval::evaluate_motion(*m.model, m.iter, *data_dir, split, train_predictions,
+                                                            train_truths, motion_options, m.checkpoint.string());
+    const std::string text = eval::add_motion_metrics(eval::metrics_to_json(report), mr, motion_options);
+    data::write_text_atomic(*out, text);
+    std::printf("%s", text.c_str());
+    return 0;
+  }
   eval::write_metrics_json(*out, report);
   std::printf("%s", eval::metrics_to_json(report).c_str());
   return 0;

@@ -48,7 +48,7 @@ template <class V> void visit(V& v, ArticulationConfig& c) {
 }
 template <class V> void visit(V& v, VaeConfig& c) {
   v("latent_dim", c.latent_dim), v("layers", c.layers), v("heads", c.heads), v("ff_dim", c.ff_dim);
-  v("sample_scale", c.sample_scale);
+  v("sample_scale", c.sample_scale), v("render_losses", c.render_losses);
 }
 template <class V> void visit(V& v, RenderConfig& c) {
   v("image_size", c.image_size), v("spp", c.spp), v("mask", c.mask), v("soft_sigma", c.soft_sigma);

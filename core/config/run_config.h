@@ -116,6 +116,9 @@ struct VaeConfig {
   int heads = 4;
   int ff_dim = 1024;
   double sample_scale = 1.5;
+  // Stage 2 with the paper's rendering losses (Eq. 8) beside teacher and KL; false is the released
+  // code (no rendering, inputs cached per frame).
+  bool render_losses = false;
 };
 
 struct RunConfig {

@@ -16,7 +16,9 @@
 // checkpoint_every steps, at the end of the phase, at max_steps and on SIGINT a checkpoint is
 // written and plots/losses.png is redrawn from the log.
 //
-// Resume (options.resume): the newest complete checkpoint (checkpoints.h) is loaded. If it lies
+// Resume (options.resume): the newest complete checkpoint (checkpoints.h) is loaded. Parameters
+// under the phase's trainable prefixes that the file lacks keep their seeded values (a stage-2
+// model's "vae" starting from a stage-1 checkpoint); anything else missing is an error. If it lies
 // inside this phase, parameters, Adam state and RNG are restored and the loop continues at its
 // iteration, skipping the clips the loader already gave (the loader must have been made with the
 // same options and seed, so the data order is the same); log lines after it are dropped. A
@@ -24,10 +26,32 @@
 // optimizer); one at or after the phase's end restores parameters and returns at once. The
 // result is bit-identical to an uninterrupted run with the same seed.
 //
+// Data parallel (options.comm, communicator.h): every rank calls run_phase with the same
+// arguments. A global batch is size() * phase.batch clips in the single-process order; rank r
+// takes clips [r*B, (r+1)*B) of it. After backward the gradient buffer (one contiguous block) is
+// summed with one all-reduce and divided by size(), so every rank applies the same Adam step.
+// Rank 0 alone writes the run directory (log, vis, plots, checkpoints; the other ranks pass
+// run = nullptr); on resume every rank reads the checkpoint itself and they check that they found
+// the same one. Logged losses are the mean over all ranks. Every rank draws the whole global
+// batch from its loader and drops the other ranks' clips (simple, and the order cannot drift;
+// the cost is loading N times the clips). All ranks share the run's RNG sequence, so they draw
+// the same grid jitter as one process would; a model that draws its own samples
+// (reads_batches() false) instead gets a generator per (seed, iteration, rank), or every rank
+// would train on the same samples.
+// Deterministic mode (options.deterministic): each clip is its own micro-batch (so no op reduces
+// across the clips of a batch) with a generator derived from (train.seed, iteration, global
+// clip index) instead of the run's RNG; the micro-batch gradients are gathered and summed in
+// global order in double, then divided by the global batch. The parameters after N steps are then
+// the same bits for any split of the same global batch over ranks (np 2 x batch 1 = np 1 x batch 2).
+// Losses are means over the frames of a batch, so the mean of the micro-batch gradients is the
+// batch's gradient; only the randomness differs from non-deterministic mode (one grid jitter per
+// clip instead of per batch).
+//
 // Non-finite loss or gradient: the step is skipped (no update, logged with "skipped"); after
 // max_nonfinite in a row the phase throws pony::Error naming the term.
 #pragma once
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <string>
 #include <utility>
@@ -44,6 +68,8 @@
 #include "nn/params.h"
 
 namespace pony::train {
+
+class Communicator;  // communicator.h
 
 struct StepResult {
   Var total;                                          // scalar loss on the tape
@@ -64,6 +90,13 @@ class StepModel {
   virtual ParamStore& params() = 0;
   // Builds this step's graph on `tape` (cleared by the caller) and returns the loss.
   virtual StepResult step(Tape& tape, const FrameBatch& batch, int64_t iter) = 0;
+  // false: the model draws its own samples (stage 2 reads cached per-frame inputs), so the driver
+  // loads no clips and step() gets a FrameBatch with only B and T (phase batch and frames) set.
+  virtual bool reads_batches() const { return true; }
+  // Called once per run_phase, after any checkpoint is loaded and before the first step, with
+  // the phase's context; for work that depends on the loaded parameters (stage 2's input cache).
+  // It must not draw from the context's RNG, or resume would no longer be bit-exact.
+  virtual void prepare_phase() {}
   const StepContext& context() const { return context_; }
   void set_context(const StepContext& c) { context_ = c; }
 
@@ -87,7 +120,9 @@ struct RunPhaseOptions {
   int vis_columns = 4;
   bool handle_sigint = true;       // install the SIGINT handler for the duration of the call
   data::Progress::Mode progress = data::Progress::Mode::kAuto;
-  std::function<void(const std::string&)> on_message;  // warnings and notes; default stderr
+  std::function<void(const std::string&)> on_message;  // warnings and notes; default stderr (rank 0 only)
+  Communicator* comm = nullptr;    // data parallel across its ranks; nullptr: one process
+  bool deterministic = false;      // fixed reduction order (see the header comment)
 };
 
 struct PhaseOutcome {
@@ -103,6 +138,11 @@ struct PhaseOutcome {
 PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config::PhaseConfig& phase,
                        const config::TrainConfig& train, RunDir& run, TrainState& state,
                        const RunPhaseOptions& options = {});
+// The same for any rank of a data-parallel run: rank 0 passes its run directory, the others
+// nullptr (they write nothing) and the run's checkpoints folder, which they read on resume.
+PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config::PhaseConfig& phase,
+                       const config::TrainConfig& train, RunDir* run, const std::filesystem::path& checkpoints,
+                       TrainState& state, const RunPhaseOptions& options);
 
 // The SIGINT flag: set by the handler (or by request_stop, for embedders and tests); run_phase
 // checks it before every step, checkpoints and returns with interrupted = true. It stays set

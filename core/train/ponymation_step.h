@@ -51,6 +51,7 @@ class PonymationModel : public StepModel {
 
   const config::RunConfig& config() const { return config_; }
   const Perspective& perspective() const { return perspective_; }
+  const ViewpointOptions& viewpoint_config() const { return viewpoint_options_; }
   bool has_vae() const { return vae_ != nullptr; }
   const MotionVAE& vae() const;  // throws unless has_vae()
   const Encoder& encoder() const { return *encoder_; }

@@ -16,7 +16,14 @@ for f in config.json log.jsonl plots/losses.png checkpoints/last; do
   [ -e "$dir/run/$f" ] || fail "run directory lacks $f"
 done
 lines=$(wc -l <"$dir/run/log.jsonl")
-[ "$lines" -eq 40 ] || fail "log.jsonl has $lines lines, expected 40 (30 pretrain + 10 stage 1)"
+[ "$lines" -eq 60 ] || fail "log.jsonl has $lines lines, expected 60 (30 pretrain + 10 stage 1 + 20 stage 2)"
+s2=$(grep -c '"phase":"stage2"' "$dir/run/log.jsonl")
+[ "$s2" -eq 20 ] || fail "log.jsonl has $s2 stage-2 lines, expected 20"
+grep '"phase":"stage2"' "$dir/run/log.jsonl" | grep -q '"teacher"' || fail "stage-2 log lines lack the teacher term"
+# Stage 2 alone in a fresh run directory has no stage-1 checkpoint to start from.
+"$pony" train --preset tiny --phase stage2 --data "$dir/data" --out "$dir/run4" 2>"$dir/err.txt"
+[ $? -eq 2 ] && grep -q "stage-1" "$dir/err.txt" || fail "stage 2 without a stage-1 run: $(cat "$dir/err.txt")"
+[ ! -e "$dir/run4" ] || fail "a refused stage-2 run left a run directory"
 # A second run into the same directory without --resume is refused; with --resume it is done.
 "$pony" train --preset tiny --data "$dir/data" --out "$dir/run" >/dev/null 2>&1
 [ $? -eq 2 ] || fail "a second run into an existing run directory was not refused with status 2"
@@ -36,4 +43,4 @@ done
 "$pony" eval --model "$dir/data" --data "$dir/data" --out "$dir/m2.json" 2>"$dir/err.txt"
 [ $? -eq 2 ] || fail "a model path that is not a checkpoint was not refused with status 2"
 [ ! -e "$dir/m2.json" ] || fail "a failed eval left a metrics file"
-echo "ok: synth, train (40 steps), resume, bad input, eval"
+echo "ok: synth, train (60 steps), resume, bad input, eval"
