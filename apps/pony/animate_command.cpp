@@ -44,20 +44,6 @@ void print_help() {
       "  --chain-steps N  Adam steps per join when T exceeds the VAE's window (default 100)\n");
 }
 
-double get_double(const Args& args, const std::string& name, double fallback) {
-  const auto v = args.get(name);
-  if (!v) return fallback;
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(*v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  PONY_CHECK(used == v->size() && std::isfinite(x), "pony animate: --", name, " expects a number, got '", *v, "'");
-  return x;
-}
-
 std::array<double, 4> parse_box(const std::string& s) {
   std::array<double, 4> b{};
   std::stringstream in(s);
@@ -106,12 +92,12 @@ int animate_main(const std::vector<std::string>& argv) {
   o.out_dir = *out;
   o.frames = args.get_int("frames", 0);
   PONY_CHECK(!args.has("frames") || o.frames >= 1, "pony animate: --frames ", o.frames, ", expected at least 1");
-  o.seconds = get_double(args, "seconds", 0);
+  o.seconds = args.get_double("seconds", 0);
   PONY_CHECK(!args.has("seconds") || o.seconds > 0, "pony animate: --seconds ", o.seconds,
              ", expected a positive number");
-  o.fps = get_double(args, "fps", 10);
+  o.fps = args.get_double("fps", 10);
   o.finetune = args.get_int("finetune", 0);
-  o.finetune_lr = get_double(args, "lr", 1e-3);
+  o.finetune_lr = args.get_double("lr", 1e-3);
   PONY_CHECK(o.finetune_lr > 0, "pony animate: --lr ", o.finetune_lr, ", expected a positive number");
   const int seed = args.get_int("seed", 0);
   PONY_CHECK(seed >= 0, "pony animate: --seed ", seed, ", expected a non-negative integer");

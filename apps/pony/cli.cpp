@@ -1,6 +1,8 @@
 // cli.cpp: the argument parser of cli.h.
 #include "cli.h"
 
+#include <cmath>
+
 #include "autodiff/error.h"
 
 namespace pony::cli {
@@ -57,6 +59,20 @@ int Args::get_int(const std::string& name, int fallback) const {
   } catch (...) {
     throw_error("pony ", command_, ": --", name, " expects an integer, got '", *v, "'");
   }
+}
+
+double Args::get_double(const std::string& name, double fallback) const {
+  auto v = get(name);
+  if (!v) return fallback;
+  size_t pos = 0;
+  double x = 0;
+  try {
+    x = std::stod(*v, &pos);
+  } catch (...) {
+    pos = 0;
+  }
+  if (pos != v->size() || !std::isfinite(x)) throw_error("pony ", command_, ": --", name, " expects a number, got '", *v, "'");
+  return x;
 }
 
 }  // namespace pony::cli

@@ -17,6 +17,8 @@ class Args {
   bool has(const std::string& name) const { return flag_.count(name) || value_.count(name); }
   std::optional<std::string> get(const std::string& name) const;
   int get_int(const std::string& name, int fallback) const;
+  // A finite number (std::stod of the whole value); an error naming the option otherwise.
+  double get_double(const std::string& name, double fallback) const;
   const std::vector<std::string>& positional() const { return positional_; }
 
  private:

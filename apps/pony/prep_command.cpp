@@ -49,18 +49,6 @@ void print_help() {
       "is the variance of the Laplacian of the grey crop. Without --weights no _feat16.png is written.\n");
 }
 
-double get_double(const Args& args, const std::string& name, double fallback) {
-  const auto v = args.get(name);
-  if (!v) return fallback;
-  try {
-    size_t pos = 0;
-    const double x = std::stod(*v, &pos);
-    if (pos == v->size()) return x;
-  } catch (...) {
-  }
-  throw_error("pony prep: --", name, " expects a number, got '", *v, "'");
-}
-
 }  // namespace
 
 int prep_main(const std::vector<std::string>& argv) {
@@ -86,10 +74,10 @@ int prep_main(const std::vector<std::string>& argv) {
   o.species = args.get("species").value_or("");
   o.weights = args.get("weights").value_or("");
   o.size = args.get_int("size", o.size);
-  o.min_motion = get_double(args, "min-motion", o.min_motion);
+  o.min_motion = args.get_double("min-motion", o.min_motion);
   o.smooth = args.get_int("smooth", o.smooth);
   o.min_length = args.get_int("min-length", o.min_length);
-  o.margin = get_double(args, "margin", o.margin);
+  o.margin = args.get_double("margin", o.margin);
   if (args.has("quiet")) o.progress = data::Progress::Mode::kQuiet;
   const data::PrepSummary summary = data::run_prep(o);
   std::printf("%s", data::format_summary(summary).c_str());

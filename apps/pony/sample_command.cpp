@@ -32,20 +32,6 @@ void print_help() {
       "  --scale X    latent scale (default: the config's vae.sample_scale, 1.5)\n");
 }
 
-double get_double(const Args& args, const std::string& name, double fallback) {
-  const auto v = args.get(name);
-  if (!v) return fallback;
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(*v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  PONY_CHECK(used == v->size() && std::isfinite(x), "pony sample: --", name, " expects a number, got '", *v, "'");
-  return x;
-}
-
 }  // namespace
 
 int sample_main(const std::vector<std::string>& argv) {
@@ -64,10 +50,10 @@ int sample_main(const std::vector<std::string>& argv) {
   const int seed = args.get_int("seed", 0);
   PONY_CHECK(seed >= 0, "pony sample: --seed ", seed, ", expected a non-negative integer");
   o.seed = uint64_t(seed);
-  o.fps = get_double(args, "fps", 10);
+  o.fps = args.get_double("fps", 10);
   PONY_CHECK(o.fps > 0, "pony sample: --fps ", o.fps, ", expected a positive number");
   if (args.has("scale")) {
-    o.scale = get_double(args, "scale", 1.5);
+    o.scale = args.get_double("scale", 1.5);
     PONY_CHECK(o.scale > 0, "pony sample: --scale ", o.scale, ", expected a positive number");
   }
 
