@@ -38,6 +38,7 @@ template <class V> void visit(V& v, EncoderConfig& c) {
 template <class V> void visit(V& v, PoseConfig& c) {
   v("hypotheses", c.hypotheses), v("rot_temp_scalar", c.rot_temp_scalar), v("camera_distance", c.camera_distance);
   v("fov_y_deg", c.fov_y_deg), v("translation_limit", c.translation_limit);
+  v("explore_in_pretrain", c.explore_in_pretrain), v("best_hypothesis_cap", c.best_hypothesis_cap);
 }
 template <class V> void visit(V& v, SkeletonConfig& c) {
   v("bones", c.bones), v("legs_to_body", c.legs_to_body), v("extra_constraints", c.extra_constraints);
@@ -63,6 +64,7 @@ template <class V> void visit(V& v, Schedule& c) {
   v("uniform_hypotheses_until", c.uniform_hypotheses_until), v("articulation_iter", c.articulation_iter);
   v("attach_legs_iter", c.attach_legs_iter), v("arti_reg_iter", c.arti_reg_iter), v("deform_iter", c.deform_iter);
   v("fine_grid_iter", c.fine_grid_iter), v("temperature_scale", c.temperature_scale);
+  v("best_hypothesis_start", c.best_hypothesis_start), v("best_hypothesis_ramp", c.best_hypothesis_ramp);
 }
 template <class V> void visit(V& v, PhaseConfig& c) {
   v("iterations", c.iterations), v("batch", c.batch), v("frames", c.frames), v("lr", c.lr), v("flip", c.flip);
@@ -244,6 +246,9 @@ void validate(const RunConfig& c) {
   positive("encoder.token_dim", c.encoder.token_dim);
   positive("encoder.token_grid", c.encoder.token_grid);
   PONY_CHECK(c.pose.hypotheses == 4 || c.pose.hypotheses == 1, "config: pose.hypotheses must be 4 (quadrants) or 1");
+  PONY_CHECK(c.pose.best_hypothesis_cap >= 0 && c.pose.best_hypothesis_cap <= 1,
+             "config: pose.best_hypothesis_cap must be in [0, 1], got ", c.pose.best_hypothesis_cap);
+  positive("schedule.best_hypothesis_ramp", c.schedule.best_hypothesis_ramp);
   PONY_CHECK(c.skeleton.bones == 20, "config: skeleton.bones must be 20 (the reference heuristic)");
   // Positive before the divisibility checks: a zero divisor would trap (SIGFPE), not throw.
   positive("articulation.heads", c.articulation.heads);

@@ -48,6 +48,11 @@ struct PoseConfig {
   double camera_distance = 10;
   double fov_y_deg = 25;
   std::array<double, 3> translation_limit{0.2, 0.2, 0.5};  // times tan(fov/2) * distance
+  // MagicPony's rand_campos in the pretrain phase: random hypotheses for a falling share of the
+  // frames, so every hypothesis learns its logit (schedule.best_hypothesis_*). Stage 1 takes argmax,
+  // as Ponymation does.
+  bool explore_in_pretrain = true;
+  double best_hypothesis_cap = 0.8;  // the largest share of frames that take argmax while exploring
 };
 
 struct SkeletonConfig {
@@ -87,6 +92,8 @@ struct Schedule {
   int64_t deform_iter = 90000;
   int64_t fine_grid_iter = 100000;
   int64_t temperature_scale = 1000;  // tau = 1 / clip(iter / scale / rot_temp_scalar, 1, 100)
+  int64_t best_hypothesis_start = 6000;  // exploring: the argmax share ramps from here ...
+  int64_t best_hypothesis_ramp = 2000;   // ... over this many iterations, to pose.best_hypothesis_cap
 };
 
 struct PhaseConfig {

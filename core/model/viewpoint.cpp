@@ -34,7 +34,51 @@ Tensor hypothesis_probabilities(const Tensor& logits, int64_t iter, const Viewpo
   return p;
 }
 
-Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o) {
+namespace {
+// A uniformly random permutation of 0..n-1 (Fisher-Yates on the run's generator).
+std::vector<int64_t> permutation(int64_t n, Rng& rng) {
+  std::vector<int64_t> p(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) p[size_t(i)] = i;
+  for (int64_t i = n - 1; i > 0; --i) {
+    const int64_t j = std::min<int64_t>(i, int64_t(rng.uniform() * double(i + 1)));
+    std::swap(p[size_t(i)], p[size_t(j)]);
+  }
+  return p;
+}
+}  // namespace
+
+std::vector<int32_t> select_hypotheses(const Tensor& probabilities, int64_t iter, const ViewpointOptions& o,
+                                       const HypothesisDraw& draw, int64_t* explored) {
+  const int64_t N = probabilities.shape()[0];
+  std::vector<int32_t> selected(static_cast<size_t>(N));
+  for (int64_t n = 0; n < N; ++n) {
+    const real* p = probabilities.data() + n * kHypotheses;
+    selected[size_t(n)] = int32_t(std::max_element(p, p + kHypotheses) - p);  // first maximum on ties
+  }
+  int64_t count = 0;
+  if (draw.rng) {
+    const int64_t total = draw.total > 0 ? draw.total : N;
+    PONY_CHECK(draw.offset >= 0 && draw.offset + N <= total, "select_hypotheses: frames [", draw.offset, ", ",
+               draw.offset + N, ") are outside the batch of ", total);
+    PONY_CHECK(o.best_ramp > 0 && o.best_cap >= 0 && o.best_cap <= 1, "select_hypotheses: best_ramp must be > 0 and ",
+               "best_cap in [0, 1], got ", o.best_ramp, " and ", o.best_cap);
+    const double fraction = std::clamp(double(iter - o.best_start) / double(o.best_ramp), 0.0, o.best_cap);
+    // As the reference: randperm(N) % 4 spreads the random picks evenly, and a second randperm
+    // below fraction * N marks the frames that keep argmax.
+    const std::vector<int64_t> spread = permutation(total, *draw.rng), keep = permutation(total, *draw.rng);
+    for (int64_t n = 0; n < N; ++n) {
+      const size_t g = size_t(draw.offset + n);
+      if (!(double(keep[g]) / double(total) < fraction)) {
+        selected[size_t(n)] = int32_t(spread[g] % kHypotheses);
+        ++count;
+      }
+    }
+  }
+  if (explored) *explored = count;
+  return selected;
+}
+
+Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o, const HypothesisDraw& draw) {
   const Shape& s = raw.shape();
   PONY_CHECK(s.ndim == 2 && s[1] == kRawSize, "predict_viewpoint: raw pose must be [N,19], got ", s.str());
   const int64_t N = s[0];
@@ -57,12 +101,10 @@ Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o) {
   v.translation = mul(tanh(slice(raw, 1, 16, 19)), tape.constant(limit));
 
   v.probabilities = hypothesis_probabilities(v.logits.value(), iter, o);
-  v.selected.resize(size_t(N));
+  v.selected = select_hypotheses(v.probabilities, iter, o, draw, &v.explored);
   Tensor gather_forward(Shape{N, 1, 3}), gather_logit(Shape{N, 1});
   for (int64_t n = 0; n < N; ++n) {
-    const real* p = v.probabilities.data() + n * kHypotheses;
-    const int k = int(std::max_element(p, p + kHypotheses) - p);  // first maximum on ties
-    v.selected[size_t(n)] = k;
+    const int k = v.selected[size_t(n)];
     for (int a = 0; a < 3; ++a) gather_forward.data()[n * 3 + a] = real(k);
     gather_logit.data()[n] = real(k);
   }

@@ -9,7 +9,11 @@
 // t = tanh(raw_t) * limit * tan(fov/2) * distance.
 // Probabilities p = softmax(-logit / tau), tau = 1 / clip(iter / scale / rot_temp_scalar, 1, 100),
 // blended with uniform as w/4 + (1 - w) p, w = clip(1 - (iter - u) / u, 0, 1) for u = uniform_until.
-// The selected hypothesis is argmax p (the paper's and the code's choice for Ponymation).
+// The selected hypothesis is argmax p (the paper's and the code's choice for Ponymation; always at
+// test time). MagicPony's pretraining (rand_campos) instead explores: with a generator, a fraction
+// clip((iter - best_start) / best_ramp, 0, best_cap) of the frames takes argmax and the rest a
+// hypothesis spread evenly over the batch (a random permutation of n mod 4), so that every
+// hypothesis' logit learns the error it would give before argmax settles on one.
 #pragma once
 #include <cstdint>
 #include <vector>
@@ -25,6 +29,9 @@ struct ViewpointOptions {
   double rot_temp_scalar = 2;
   int64_t temperature_scale = 1000;
   int64_t uniform_until = 2000;
+  int64_t best_start = 6000;  // exploring selection (with a generator): argmax fraction ramps from here
+  int64_t best_ramp = 2000;
+  double best_cap = 0.8;
 };
 
 struct Viewpoint {
@@ -36,12 +43,25 @@ struct Viewpoint {
   Var pose6;                   // [N,6]: selected forward and translation (campose_smooth)
   Tensor probabilities;        // [N,4], detached (they re-weight losses, no gradient)
   std::vector<int32_t> selected;  // [N]
+  int64_t explored = 0;           // frames whose hypothesis was drawn at random rather than argmax
 };
 
 // Hypothesis probabilities at training iteration `iter` (detached): logits [N,4] -> [N,4].
 Tensor hypothesis_probabilities(const Tensor& logits, int64_t iter, const ViewpointOptions& options);
-// The viewpoint of each frame; `iter` drives the temperature and the uniform blend.
-Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& options);
+// Where the exploring selection draws from: the run's generator, and this batch's frames' place in
+// the whole batch (data-parallel ranks each hold a slice; they draw the same permutation of `total`
+// frames and take theirs, so the selection does not depend on the sharding). total 0: the batch.
+struct HypothesisDraw {
+  Rng* rng = nullptr;  // none: argmax (stage 1, inference)
+  int64_t offset = 0, total = 0;
+};
+// The viewpoint of each frame; `iter` drives the temperature and the uniform blend. With a
+// generator in `draw` (pretraining), hypotheses are selected MagicPony's way; without, by argmax.
+Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& options, const HypothesisDraw& draw = {});
+// Which hypothesis each frame uses: argmax of p [N,4], or MagicPony's exploring mix when `draw`
+// has a generator. `explored` (optional) counts the frames that did not take argmax.
+std::vector<int32_t> select_hypotheses(const Tensor& probabilities, int64_t iter, const ViewpointOptions& options,
+                                       const HypothesisDraw& draw, int64_t* explored = nullptr);
 // L_hyp = mean over frames of (selected_logit - target)^2, target [N] detached.
 Var hypothesis_loss(const Viewpoint& viewpoint, const Tensor& target);
 

@@ -298,7 +298,10 @@ PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config:
       // or every rank would train on the same samples.
       Rng local;
       ctx.rng = &state.rng;
+      ctx.batch_offset = int64_t(rank) * phase.batch;
+      ctx.global_batch = global_batch;
       if (opt.deterministic) {
+        ctx.batch_offset = 0, ctx.global_batch = 0;  // each micro-batch has its own generator
         local = derived_rng(train.seed, state.iter, int64_t(rank) * phase.batch + int64_t(m));
         ctx.rng = &local;
       } else if (!reads && ranks > 1) {

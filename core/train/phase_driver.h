@@ -82,6 +82,9 @@ struct StepContext {
   int64_t phase_begin = 0, phase_end = 0;
   bool want_vis = false;  // this step's images will be written
   Rng* rng = nullptr;     // the run's generator (saved in checkpoints): use it for all randomness
+  // Where this batch's clips sit in the step's global batch (all ranks), for draws that spread over
+  // the whole batch: every rank draws the same global permutation from `rng` and takes its slice.
+  int64_t batch_offset = 0, global_batch = 0;  // in clips; 0: this batch is the whole batch
 };
 
 class StepModel {

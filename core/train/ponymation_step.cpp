@@ -21,6 +21,9 @@ ViewpointOptions viewpoint_options(const config::RunConfig& c) {
   o.rot_temp_scalar = c.pose.rot_temp_scalar;
   o.temperature_scale = c.schedule.temperature_scale;
   o.uniform_until = c.schedule.uniform_hypotheses_until;
+  o.best_start = c.schedule.best_hypothesis_start;
+  o.best_ramp = c.schedule.best_hypothesis_ramp;
+  o.best_cap = c.pose.best_hypothesis_cap;
   return o;
 }
 
@@ -69,9 +72,17 @@ Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch,
   profile::PartScope part(profile::Part::kEncoder);
   r.encoder = encode(pv, *encoder_, batch);
   part.switch_to(profile::Part::kViewpoint);
-  r.viewpoint = predict_viewpoint(r.encoder.pose_raw, iter, viewpoint_options_);
-  part.switch_to(profile::Part::kSdf);
   Rng* rng = context().rng;
+  // Only MagicPony-style pretraining explores hypotheses; stage 1 and inference take argmax.
+  const bool explore = training && rng && config_.pose.explore_in_pretrain && context().phase == "pretrain";
+  HypothesisDraw draw;
+  if (explore) {
+    draw.rng = rng;
+    draw.offset = context().batch_offset * batch.T;
+    draw.total = context().global_batch * batch.T;
+  }
+  r.viewpoint = predict_viewpoint(r.encoder.pose_raw, iter, viewpoint_options_, draw);
+  part.switch_to(profile::Part::kSdf);
   const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
   r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);
   part.switch_to(profile::Part::kDeform);

@@ -2,6 +2,7 @@
 // rotations, the translation bounds, the camera offset, the temperature and uniform schedules.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "autodiff/ops.h"
@@ -88,6 +89,74 @@ TEST(Viewpoint, ProbabilitiesFollowTheSchedules) {
   Tensor raw(Shape{1, 19});
   for (int k = 0; k < 4; ++k) raw[4 * k] = logits[k];
   EXPECT_EQ(predict_viewpoint(tape.constant(raw), iter, o).selected[0], 0);
+}
+
+// Probabilities [N,4] whose argmax is hypothesis `best` for every frame.
+static Tensor peaked_probabilities(int64_t N, int best) {
+  Tensor p(Shape{N, 4});
+  for (int64_t n = 0; n < N; ++n)
+    for (int k = 0; k < 4; ++k) p[n * 4 + k] = k == best ? 0.7f : 0.1f;
+  return p;
+}
+
+TEST(Viewpoint, ExploringSelectionSpreadsHypothesesEvenlyBeforeBestStart) {
+  ViewpointOptions o;  // best_start 6000, ramp 2000, cap 0.8
+  Rng rng(3);
+  const Tensor p = peaked_probabilities(8, 2);
+  int64_t explored = -1;
+  // Before best_start every frame is drawn: randperm(8) % 4 gives each hypothesis exactly twice.
+  const std::vector<int32_t> s = select_hypotheses(p, 100, o, {&rng}, &explored);
+  EXPECT_EQ(explored, 8);
+  int count[4] = {0, 0, 0, 0};
+  for (int32_t k : s) ++count[k];
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(count[k], 2) << "hypothesis " << k;
+  // Two draws differ (the generator advances), and the same seed repeats them.
+  Rng again(3);
+  EXPECT_EQ(select_hypotheses(p, 100, o, {&again}), s);
+  EXPECT_NE(select_hypotheses(p, 100, o, {&again}), s);
+  // Without a generator (stage 1, inference): argmax everywhere.
+  for (int32_t k : select_hypotheses(p, 100, o, {}, &explored)) EXPECT_EQ(k, 2);
+  EXPECT_EQ(explored, 0);
+}
+
+TEST(Viewpoint, ExploringSelectionOfASliceEqualsTheWholeBatchs) {
+  // Two ranks holding frames [0,3) and [3,6) of a batch of 6 select what one process does.
+  ViewpointOptions o;
+  const Tensor p6 = peaked_probabilities(6, 3), p3 = peaked_probabilities(3, 3);
+  for (int64_t iter : {int64_t(0), int64_t(6500), int64_t(9000)}) {
+    Rng whole(21), first(21), second(21);
+    const std::vector<int32_t> all = select_hypotheses(p6, iter, o, {&whole});
+    std::vector<int32_t> sliced = select_hypotheses(p3, iter, o, {&first, 0, 6});
+    const std::vector<int32_t> rest = select_hypotheses(p3, iter, o, {&second, 3, 6});
+    sliced.insert(sliced.end(), rest.begin(), rest.end());
+    EXPECT_EQ(sliced, all) << "iteration " << iter;
+  }
+  Rng rng(1);
+  EXPECT_THROW(select_hypotheses(p3, 0, o, {&rng, 4, 6}), pony::Error);
+}
+
+TEST(Viewpoint, ExploringSelectionKeepsArgmaxForTheScheduledShare) {
+  ViewpointOptions o;
+  Rng rng(11);
+  const Tensor p = peaked_probabilities(10, 1);
+  // Half way up the ramp (7000: (7000 - 6000) / 2000 = 0.5) exactly 5 of 10 frames keep argmax;
+  // past the ramp the share stops at the 0.8 cap, so 2 of 10 still explore.
+  for (const auto& [iter, kept] : {std::pair<int64_t, int>{7000, 5}, {20000, 8}}) {
+    int64_t explored = -1;
+    const std::vector<int32_t> s = select_hypotheses(p, iter, o, {&rng}, &explored);
+    EXPECT_EQ(explored, 10 - kept) << "iteration " << iter;
+    EXPECT_GE(std::count(s.begin(), s.end(), 1), kept) << "iteration " << iter;
+  }
+  // predict_viewpoint follows the selection: its gathered logit is the selected hypothesis'.
+  Tape tape;
+  Tensor raw(Shape{8, 19});
+  for (int64_t n = 0; n < 8; ++n)
+    for (int k = 0; k < 4; ++k) raw[n * 19 + 4 * k] = real(k) + real(0.1) * real(n);
+  Rng r1(5);
+  const Viewpoint v = predict_viewpoint(tape.constant(raw), 0, o, {&r1});
+  EXPECT_EQ(v.explored, 8);
+  for (int64_t n = 0; n < 8; ++n)
+    EXPECT_FLOAT_EQ(v.selected_logit.value()[n], raw[n * 19 + 4 * v.selected[size_t(n)]]) << "frame " << n;
 }
 
 TEST(Viewpoint, BadShapesAreErrors) {

@@ -53,7 +53,7 @@ config::RunConfig stage2_config() {
   // compared with the cached teacher exactly.
   c.train.pretrain.iterations = 10;
   c.train.stage1.iterations = 2;
-  c.train.stage2.iterations = 80;
+  c.train.stage2.iterations = 120;
   c.train.stage2.batch = 4;
   c.train.stage2.frames = 4;
   c.train.stage2.lr = 3e-3;
