@@ -22,7 +22,7 @@ expect() {  # expect STATUS PATTERN ARGS...: run pony ARGS, check status and tha
 
 expect 0 "usage" --help
 expect 0 "usage" -h
-for cmd in info gradcheck bench features prep synth train eval sample animate; do
+for cmd in info gradcheck bench features prep synth train eval sample animate export; do
   expect 0 "usage: pony $cmd" "$cmd" --help
 done
 expect 2 "unknown command 'no-such-command'" no-such-command

@@ -6,7 +6,7 @@ target_link_libraries(pony_cli_gradcheck PRIVATE pony_autodiff_cases pony_render
   pony_nn_cases pony_model_cases nlohmann_json::nlohmann_json)
 
 add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp features_command.cpp synth_command.cpp
-  prep_command.cpp train_command.cpp eval_command.cpp sample_command.cpp animate_command.cpp
+  prep_command.cpp train_command.cpp eval_command.cpp sample_command.cpp animate_command.cpp export_command.cpp
   ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp

@@ -38,5 +38,6 @@ int synth_main(const std::vector<std::string>& args);  // in synth_command.cpp
 int gradcheck_main(const std::vector<std::string>& args);  // in gradcheck_command.cpp (double precision)
 int animate_main(const std::vector<std::string>& args);  // in animate_command.cpp
 int sample_main(const std::vector<std::string>& args);  // in sample_command.cpp
+int export_main(const std::vector<std::string>& args);  // in export_command.cpp
 
 }  // namespace pony::cli

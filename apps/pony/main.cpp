@@ -25,6 +25,7 @@ const Command kCommands[] = {
     {"train", pony::cli::train_main, "train the reconstruction model (pretrain, stage 1) into a run directory"},
     {"sample", pony::cli::sample_main, "sample motion sequences from a trained model (angles JSON + animated .glb)"},
     {"animate", pony::cli::animate_main, "one image -> reconstructed, animated animal (.glb, .mp4, PNG frames)"},
+    {"export", pony::cli::export_main, "a run's checkpoint as a model directory (parameters and config, no optimizer)"},
     {"eval", pony::cli::eval_main, "score a trained model against a dataset's ground truth (metrics.json)"},
     {"synth", pony::cli::synth_main, "render a synthetic video dataset (procedural or 0 A.D. animals) with ground truth"},
 };

@@ -249,13 +249,33 @@ void Checkpoints::point_last(const fs::path& file) const {
   data::write_text_atomic(last, file.filename().string() + "\n");
 }
 
+fs::path export_model(const fs::path& dir, const ParamStore& store, int64_t iter, const std::string& config_json) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  PONY_CHECK(!ec && fs::is_directory(dir), "export: cannot create the model directory ", dir.string(),
+             ec ? ": " + ec.message() : std::string());
+  const fs::path file = dir / "model.safetensors", sidecar = dir / "model.json";
+  // The old sidecar must not vouch for a half-replaced file.
+  fs::remove(sidecar, ec);
+  save_checkpoint(file.string(), store, nullptr, iter, Rng(0), config_json);
+  try {
+    Checkpoints::vouch_for(file, sidecar, nullptr, iter, Rng(0), "export", 0);
+  } catch (const std::exception& e) {
+    fs::remove(file, ec);
+    throw Error(file.string() + ": model not written (" + e.what() + ")");
+  }
+  return file;
+}
+
 fs::path resolve_checkpoint(const fs::path& path) {
   fs::path p = path;
   if (fs::is_directory(p)) {
-    if (fs::exists(p / "checkpoints" / "last") || fs::is_symlink(p / "checkpoints" / "last")) p = p / "checkpoints" / "last";
+    if (fs::exists(p / "model.safetensors") || fs::exists(p / "model.json")) p = p / "model.safetensors";
+    else if (fs::exists(p / "checkpoints" / "last") || fs::is_symlink(p / "checkpoints" / "last")) p = p / "checkpoints" / "last";
     else if (fs::exists(p / "last") || fs::is_symlink(p / "last")) p = p / "last";
     else
-      PONY_CHECK(false, path.string(), ": a directory without checkpoints/last or last: not a run or checkpoint folder");
+      PONY_CHECK(false, path.string(),
+                 ": a directory without model.safetensors, checkpoints/last or last: not a model, run or checkpoint folder");
   }
   if (fs::is_symlink(p)) {
     fs::path target = fs::read_symlink(p);

@@ -60,15 +60,15 @@ class Checkpoints {
 
   // Checks one checkpoint against its sidecar; throws pony::Error naming the file and what is wrong.
   static CheckpointInfo verify(const std::filesystem::path& safetensors_file);
+  // The sidecar for a safetensors file just written (temp + rename).
+  static CheckpointInfo vouch_for(const std::filesystem::path& file, const std::filesystem::path& sidecar,
+                                  const Adam* optim, int64_t iter, const Rng& rng, const std::string& phase,
+                                  int64_t phase_begin);
 
   const std::filesystem::path& dir() const { return dir_; }
   std::filesystem::path last_pointer() const { return dir_ / "last"; }
 
  private:
-  // The sidecar for a safetensors file just written.
-  static CheckpointInfo vouch_for(const std::filesystem::path& file, const std::filesystem::path& sidecar,
-                                  const Adam* optim, int64_t iter, const Rng& rng, const std::string& phase,
-                                  int64_t phase_begin);
   void remove_temporaries() const;
   void prune() const;
   void point_last(const std::filesystem::path& file) const;
@@ -77,8 +77,16 @@ class Checkpoints {
   Warn warn_;
 };
 
-// A --model argument: a run directory, its checkpoints/ folder, `last`, a step_*.json sidecar or
-// a .safetensors file -> the checkpoint file, verified against its sidecar when it has one.
+// A model directory (`pony export`): DIR/model.safetensors holds the parameters, the iteration
+// and the config, without optimizer state (a third of a training checkpoint's size), and
+// DIR/model.json its sidecar (size, checksum). Written atomically; the directory is created.
+// Returns the safetensors path.
+std::filesystem::path export_model(const std::filesystem::path& dir, const ParamStore& store, int64_t iter,
+                                   const std::string& config_json);
+
+// A --model argument: a run directory, its checkpoints/ folder, `last`, a model directory
+// (export_model), a step_*.json sidecar or a .safetensors file -> the checkpoint file, verified
+// against its sidecar when it has one.
 // Throws pony::Error naming the path when it is none of these or the checkpoint is incomplete.
 std::filesystem::path resolve_checkpoint(const std::filesystem::path& path);
 

@@ -42,4 +42,20 @@ grep -q '"chained": true' "$work/a/samples.json" || fail "6 frames > the tiny wi
 for f in sample_0.json sample_0.glb sample_1.json sample_1.glb; do
   cmp -s "$work/a/$f" "$work/b/$f" || fail "$f differs between two runs with the same seed"
 done
+
+# pony export: a model directory without the optimizer state samples exactly as its checkpoint.
+"$pony" export --model "$work/ck/vae" --out "$work/model" >/dev/null 2>"$work/err.txt" \
+  || { cat "$work/err.txt"; fail "pony export"; }
+ck="$(ls "$work"/ck/vae/checkpoints/step_*.safetensors | tail -n 1)"
+[ -s "$work/model/model.safetensors" ] && [ -s "$work/model/model.json" ] || fail "pony export wrote no model"
+[ "$(stat -c %s "$work/model/model.safetensors")" -lt "$(stat -c %s "$ck")" ] || fail "the model is not smaller than the checkpoint"
+! grep -aq "optim.exp_avg" "$work/model/model.safetensors" || fail "the model holds optimizer state"
+"$pony" sample --model "$work/model" --n 2 --frames 6 --seed 4 --fps 15 --out "$work/c" >/dev/null 2>&1 \
+  || fail "pony sample from the exported model"
+for f in sample_0.json sample_0.glb sample_1.json sample_1.glb; do
+  cmp -s "$work/a/$f" "$work/c/$f" || fail "$f from the exported model differs from the checkpoint's"
+done
+printf 'x' | dd of="$work/model/model.safetensors" bs=1 seek=200 conv=notrunc status=none
+expect_refusal "model.safetensors: corrupt" "$work/o6" --model "$work/model" --n 1 --out "$work/o6"
 echo "ok: pony sample writes the listed files, the same bytes for the same seed, and refuses bad input"
+echo "ok: pony export writes a smaller model directory that samples the same bytes; corruption is named"
