@@ -119,6 +119,15 @@ Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o, co
   return v;
 }
 
+Tensor Viewpoint::selected_probabilities() const {
+  const int64_t N = int64_t(selected.size());
+  PONY_CHECK(probabilities.numel() == N * kHypotheses, "Viewpoint: ", probabilities.numel(), " probabilities for ", N,
+             " selected hypotheses");
+  Tensor p(Shape{N});
+  for (int64_t n = 0; n < N; ++n) p[n] = probabilities[n * kHypotheses + selected[size_t(n)]];
+  return p;
+}
+
 Var hypothesis_loss(const Viewpoint& v, const Tensor& target) {
   PONY_CHECK(target.shape() == v.selected_logit.shape(), "hypothesis_loss: target ", target.shape().str(),
              " vs selected logits ", v.selected_logit.shape().str());

@@ -44,6 +44,9 @@ struct Viewpoint {
   Tensor probabilities;        // [N,4], detached (they re-weight losses, no gradient)
   std::vector<int32_t> selected;  // [N]
   int64_t explored = 0;           // frames whose hypothesis was drawn at random rather than argmax
+
+  // [N]: each frame's probability of its selected hypothesis (re-weights the reconstruction losses).
+  Tensor selected_probabilities() const;
 };
 
 // Hypothesis probabilities at training iteration `iter` (detached): logits [N,4] -> [N,4].

@@ -103,10 +103,7 @@ StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t it
   in.render = &r.render;
   // The selected hypothesis' probability re-weights the reconstruction terms (detached).
   const int64_t N = batch.frames();
-  Tensor p_selected(Shape{N});
-  for (int64_t n = 0; n < N; ++n)
-    p_selected[n] = r.viewpoint.probabilities[n * 4 + r.viewpoint.selected[size_t(n)]];
-  in.p_selected = p_selected;
+  in.p_selected = r.viewpoint.selected_probabilities();
   in.selected_logit = r.viewpoint.selected_logit;
   in.angles = r.meshes.angles;
   in.deformation = iter >= config_.schedule.deform_iter ? r.meshes.deformation : Var{};

@@ -169,9 +169,7 @@ StepResult Stage2Model::render_step(Tape& tape, const FrameBatch& batch, int64_t
   LossInputs in;
   in.batch = &batch;
   in.render = &r;
-  Tensor p_selected(Shape{N});
-  for (int64_t n = 0; n < N; ++n) p_selected[n] = vp.probabilities[n * 4 + vp.selected[size_t(n)]];
-  in.p_selected = p_selected;
+  in.p_selected = vp.selected_probabilities();
   // The pose head, deformation and SDF are frozen: their terms (logit, deform_reg, campose, eikonal)
   // would not reach the VAE, so they are left out.
   in.angles = angles;
