@@ -18,6 +18,7 @@ namespace {
 void print_help() {
   std::printf(
       "usage: pony sample --model RUN|CHECKPOINT --n N --frames T --out DIR [--seed S] [--fps F] [--scale 1.5]\n"
+      "                   [--strip PX]\n"
       "Samples N motion sequences of T frames from the model's motion VAE (z = scale * N(0, I)) and\n"
       "writes DIR/sample_<i>.json (bone angles per frame, radians), DIR/sample_<i>.glb (the\n"
       "category's mean shape, skinned and animated) and DIR/samples.json listing them. T longer than\n"
@@ -29,7 +30,9 @@ void print_help() {
       "  --out DIR    output directory (created)\n"
       "  --seed S     sampling seed (default 0); the same seed writes the same bytes\n"
       "  --fps F      animation frame rate (default 10)\n"
-      "  --scale X    latent scale (default: the config's vae.sample_scale, 1.5)\n");
+      "  --scale X    latent scale (default: the config's vae.sample_scale, 1.5)\n"
+      "  --strip PX   also write DIR/sample_<i>.png: the frames side by side, PX square, rendered\n"
+      "               from the reference's default view (REFERENCE.md section 8), framed on the animal\n");
 }
 
 }  // namespace
@@ -40,7 +43,7 @@ int sample_main(const std::vector<std::string>& argv) {
       print_help();
       return 0;
     }
-  Args args(argv, {}, {"model", "n", "frames", "out", "seed", "fps", "scale"}, "sample");
+  Args args(argv, {}, {"model", "n", "frames", "out", "seed", "fps", "scale", "strip"}, "sample");
   PONY_CHECK(args.positional().empty(), "pony sample: unexpected argument '",
              args.positional().empty() ? "" : args.positional()[0], "' (see pony sample --help)");
   const auto model_path = args.get("model"), out = args.get("out");
@@ -57,6 +60,7 @@ int sample_main(const std::vector<std::string>& argv) {
     PONY_CHECK(o.scale > 0, "pony sample: --scale ", o.scale, ", expected a positive number");
   }
 
+  o.strip_size = args.get_int("strip", 0);
   train::LoadedModel m = train::load_model(*model_path);
   infer::check_has_vae(*m.model, m.checkpoint.string());
   o.frames = args.get_int("frames", m.model->config().train.stage2.frames);

@@ -33,7 +33,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kFeatureBackground = 127.0 / 255.0;  // the stored byte of f = 0, read as byte / 255
-constexpr float kVideoBackground = 0.5f;
 
 // The box's region of m (scaled by sx, sy for images at another resolution); outside m is zero.
 cv::Mat crop_region(const cv::Mat& m, const std::array<double, 4>& box, double sx, double sy) {

@@ -107,6 +107,8 @@ double texture_rgb_loss(train::PonymationModel& model, const ImageReconstruction
 // texture_colors(model, r.base_vertices, r.feat_out).
 Tensor sample_motion(const train::PonymationModel& model, int frames, uint64_t seed, int chain_steps = 100);
 
+// The grey behind the animal in render_colored's images (0.5, the byte 128).
+inline constexpr float kVideoBackground = 0.5f;
 // Vertex-coloured, lit renders of posed [N,V,3] through w2c [N,4,4]: N RGB images of size^2.
 std::vector<cv::Mat> render_colored(const Tensor& posed, const std::vector<int32_t>& faces, const Tensor& colors,
                                     const Tensor& light, const Tensor& w2c, const Perspective& perspective, int size);

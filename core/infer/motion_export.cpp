@@ -2,6 +2,7 @@
 #include "core/infer/motion_export.h"
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <charconv>
@@ -10,6 +11,7 @@
 
 #include "autodiff/error.h"
 #include "core/data/dataset_format.h"
+#include "core/infer/animate.h"
 #include "core/model/motion_vae.h"
 #include "core/model/posing.h"
 #include "render/skinning.h"
@@ -227,6 +229,56 @@ Tensor sample_angles(const train::PonymationModel& model, const SampleOptions& o
   return out;
 }
 
+Tensor default_view_w2c(int64_t n) {
+  const double a = -120.0 * 3.14159265358979323846 / 180, c = std::cos(a), s = std::sin(a);
+  const double m[16] = {c, 0, s, 0, 0, 1, 0, 0, -s, 0, c, -14, 0, 0, 0, 1};
+  Tensor w(Shape{n, 4, 4});
+  for (int64_t i = 0; i < n; ++i)
+    for (int k = 0; k < 16; ++k) w[i * 16 + k] = real(m[k]);
+  return w;
+}
+
+cv::Mat render_filmstrip(const train::PonymationModel& model, const RiggedMesh& mesh, const Tensor& angles, int size) {
+  PONY_CHECK(size >= 16 && size <= 1024 && size % 2 == 0, "sample: strip size ", size, " must be even and in [16, 1024]");
+  const Tensor posed = pose_rigged(mesh, angles);
+  const int64_t T = posed.shape()[0];
+  Tensor light;
+  {
+    Tape tape;
+    NoGradGuard ng;
+    const Tensor neutral(Shape{1, int64_t(model.appearance().options().feature_dim)});
+    light = model.appearance().light(ParamVars(tape), tape.constant(neutral)).value();
+  }
+  Tensor colors = mesh.colors;
+  if (colors.numel() == 0) colors = Tensor::full(mesh.vertices.shape(), real(0.7));
+  // The animal fills about a third of the default view: render at twice the size and frame the
+  // union of the frames' silhouettes (a square with a 10% margin), the same crop in every frame.
+  const int big = 2 * size;
+  std::vector<cv::Mat> frames =
+      render_colored(posed, mesh.faces, colors, light, default_view_w2c(T), model.perspective(), big);
+  cv::Rect box;
+  const uint8_t bg = uint8_t(std::lround(kVideoBackground * 255.0));
+  for (const cv::Mat& f : frames) {
+    cv::Mat fg;
+    cv::inRange(f, cv::Scalar::all(bg), cv::Scalar::all(bg), fg);
+    cv::bitwise_not(fg, fg);
+    const cv::Rect r = cv::boundingRect(fg);
+    if (r.area() > 0) box = box.area() > 0 ? (box | r) : r;
+  }
+  if (box.area() == 0) box = cv::Rect(0, 0, big, big);
+  const int side = std::min(big, int(std::lround(1.2 * std::max(box.width, box.height))));
+  const int x0 = std::clamp(box.x + box.width / 2 - side / 2, 0, big - side);
+  const int y0 = std::clamp(box.y + box.height / 2 - side / 2, 0, big - side);
+  for (cv::Mat& f : frames) {
+    cv::Mat crop;
+    cv::resize(f(cv::Rect(x0, y0, side, side)), crop, cv::Size(size, size), 0, 0, cv::INTER_AREA);
+    f = crop;
+  }
+  cv::Mat strip;
+  cv::hconcat(frames, strip);
+  return strip;
+}
+
 SampleReport write_samples(const train::PonymationModel& model, const SampleOptions& o, const fs::path& out_dir,
                            const std::string& checkpoint) {
   PONY_CHECK(std::isfinite(o.fps) && o.fps > 0, "sample: --fps ", o.fps, ", expected a positive number");
@@ -235,6 +287,10 @@ SampleReport write_samples(const train::PonymationModel& model, const SampleOpti
   const Tensor angles = sample_angles(model, o, checkpoint, &report);
   const RiggedMesh mesh = mean_shape(model);
   const int64_t T = o.frames, per = T * kNumBones * 3;
+  PONY_CHECK(o.strip_size == 0 || (o.strip_size >= 16 && o.strip_size <= 1024 && o.strip_size % 2 == 0 &&
+                                   int64_t(o.strip_size) * T <= 32768),
+             "sample: --strip ", o.strip_size, " must be even, in [16, 1024], and the strip (", T,
+             " frames) at most 32768 px wide");
   const auto& names = bone_names();
   const std::vector<int> parents(mesh.skeleton.parent.begin(), mesh.skeleton.parent.end());
 
@@ -255,6 +311,11 @@ SampleReport write_samples(const train::PonymationModel& model, const SampleOpti
     write_angles_json(out_dir / r.json, a, names, parents, o.fps);
     write_glb((out_dir / r.glb).string(), rigged_export(mesh, a, o.fps, stem));
     nlohmann::ordered_json e = {{"json", r.json}, {"glb", r.glb}};
+    if (o.strip_size > 0) {
+      r.strip = stem + ".png";
+      data::write_image_atomic(out_dir / r.strip, render_filmstrip(model, mesh, a, o.strip_size));
+      e["strip"] = r.strip;
+    }
     if (report.chained) {
       e["join_before"] = r.join_before;
       e["join_after"] = r.join_after;

@@ -17,6 +17,7 @@
 // know without data, and zero is the centre of the token head's bias-free last layer. Callers with
 // an image (pony animate) pass that image's feat_out instead.
 #pragma once
+#include <opencv2/core.hpp>
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -72,6 +73,14 @@ std::string angles_to_json(const Tensor& angles, std::span<const std::string> na
 void write_angles_json(const std::filesystem::path& path, const Tensor& angles, std::span<const std::string> names,
                        std::span<const int> parents, double fps);
 
+// w2c [N,4,4] of the reference's default view (REFERENCE.md section 8): the object turned by
+// Ry(-120 deg) (its left flank and head toward the camera), 14 units in front of the camera.
+Tensor default_view_w2c(int64_t n);
+// The rest mesh posed by `angles` [T,20,3], rendered vertex-coloured from the default view with the
+// model's light for a neutral feature, framed on the union of the frames' silhouettes (one crop
+// for all frames, so motion stays visible): T images of size x size (8-bit RGB), side by side.
+cv::Mat render_filmstrip(const train::PonymationModel& model, const RiggedMesh& mesh, const Tensor& angles, int size);
+
 // `pony sample`.
 struct SampleOptions {
   int count = 1;        // N sequences
@@ -82,9 +91,11 @@ struct SampleOptions {
   int window = 0;       // the VAE's window length; 0: the config's train.stage2.frames
   int overlap = 2;      // chained windows overlap by this many frames
   int chain_steps = 100;
+  int strip_size = 0;   // > 0: also sample_<i>.png, the frames side by side (this many px square)
 };
 struct SampleRecord {
   std::string json, glb;           // file names inside the output directory
+  std::string strip;               // the filmstrip PNG, when SampleOptions::strip_size > 0
   std::vector<double> join_before;  // per join of chained windows (empty when not chained)
   std::vector<double> join_after;
 };

@@ -27,6 +27,7 @@ expect_refusal "error: model $work/ck/novae/checkpoints/step_" "$work/o2" --mode
 expect_refusal "--fps expects a number" "$work/o3" --model "$work/ck/vae" --fps abc --out "$work/o3"
 expect_refusal "--n 0" "$work/o4" --model "$work/ck/vae" --n 0 --out "$work/o4"
 expect_refusal "--model and --out are required" "$work/o5" --n 2
+expect_refusal "--strip 7" "$work/o7" --model "$work/ck/vae" --n 1 --strip 7 --out "$work/o7"
 
 "$pony" sample --model "$work/ck/vae" --n 2 --frames 6 --seed 4 --fps 15 --out "$work/a" >/dev/null 2>"$work/err.txt" \
   || { cat "$work/err.txt"; fail "pony sample"; }
@@ -42,6 +43,14 @@ grep -q '"chained": true' "$work/a/samples.json" || fail "6 frames > the tiny wi
 for f in sample_0.json sample_0.glb sample_1.json sample_1.glb; do
   cmp -s "$work/a/$f" "$work/b/$f" || fail "$f differs between two runs with the same seed"
 done
+
+# --strip: one PNG per sample, the frames side by side.
+"$pony" sample --model "$work/ck/vae" --n 1 --frames 3 --strip 32 --out "$work/s" >/dev/null 2>"$work/err.txt" \
+  || { cat "$work/err.txt"; fail "pony sample --strip"; }
+# PNG IHDR: width and height, big-endian, at bytes 16..23.
+size="$(od -An -tu1 -j16 -N8 "$work/s/sample_0.png" | awk '{print $1*16777216+$2*65536+$3*256+$4 "x" $5*16777216+$6*65536+$7*256+$8}')"
+[ "$size" = "96x32" ] || fail "sample_0.png is $size, expected 3 frames of 32 px side by side (96x32)"
+grep -q '"strip": "sample_0.png"' "$work/s/samples.json" || fail "samples.json does not list the strip"
 
 # pony export: a model directory without the optimizer state samples exactly as its checkpoint.
 "$pony" export --model "$work/ck/vae" --out "$work/model" >/dev/null 2>"$work/err.txt" \
