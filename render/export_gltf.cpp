@@ -170,6 +170,8 @@ void check_inputs(const GltfExport& d) {
   }
   PONY_CHECK(d.weights.shape() == Shape({V, kNumBones}), op, ": weights ", d.weights.shape().str(), ", expected [", V,
              ", ", kNumBones, "]");
+  PONY_CHECK(d.bone_names.empty() || d.bone_names.size() == size_t(kNumBones), op, ": ", d.bone_names.size(),
+             " bone names, expected ", kNumBones, " or none");
   if (d.angles.numel() == 0) return;
   PONY_CHECK(d.angles.ndim() == 3 && d.angles.shape()[1] == kNumBones && d.angles.shape()[2] == 3, op, ": angles ",
              d.angles.shape().str(), ", expected [T,20,3]");
@@ -261,7 +263,7 @@ void write_glb(const std::string& path, const GltfExport& d) {
     for (int j = 0; j < J; ++j) {
       const int p = s.parent[size_t(j)];
       tinygltf::Node n;
-      n.name = "bone_" + std::to_string(j);
+      n.name = d.bone_names.empty() ? "bone_" + std::to_string(j) : d.bone_names[size_t(j)];
       std::array<double, 3> t;
       if (p < 0) {
         rel[size_t(j)] = fr[size_t(j)].R;

@@ -38,6 +38,7 @@ struct GltfExport {
   Tensor normals;              // [V,3] or empty: area-weighted normals of the rest mesh are written
   std::optional<Skeleton> skeleton;  // none: a static mesh
   Tensor weights;              // [V,20] skinning weights (the top 4 are written)
+  std::vector<std::string> bone_names;  // one per bone, or empty: "bone_<j>"
   Tensor angles;               // [T,20,3] or empty: no animation
   Tensor root_rotation;        // [T,3,3] or empty
   Tensor root_translation;     // [T,3] or empty

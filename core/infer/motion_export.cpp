@@ -101,6 +101,7 @@ GltfExport rigged_export(const RiggedMesh& mesh, const Tensor& angles, double fp
   e.colors = mesh.colors;
   e.skeleton = mesh.skeleton;
   e.weights = mesh.weights;
+  e.bone_names.assign(bone_names().begin(), bone_names().end());
   e.angles = angles;
   e.fps = fps;
   return e;

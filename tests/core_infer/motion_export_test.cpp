@@ -125,6 +125,9 @@ TEST(MotionExport, SampleWritesAnglesGlbAndList) {
     ASSERT_TRUE(loader.LoadBinaryFromFile(&g, &err, &warn, (out / e.at("glb").get<std::string>()).string())) << err;
     ASSERT_EQ(g.skins.size(), 1u);
     EXPECT_EQ(g.skins[0].joints.size(), size_t(kNumBones + 1));  // 20 bones + the root
+    // The skin's joints carry the bones' names, in the angles JSON's order.
+    for (int j = 0; j < kNumBones; ++j)
+      EXPECT_EQ(g.nodes[size_t(g.skins[0].joints[size_t(j)])].name, infer::bone_names()[size_t(j)]) << "joint " << j;
     ASSERT_EQ(g.meshes.size(), 1u);
     const auto& prim = g.meshes[0].primitives.at(0);
     EXPECT_EQ(g.accessors[size_t(prim.attributes.at("POSITION"))].count, size_t(mean.vertices.shape()[0]));
