@@ -13,6 +13,9 @@ endif()
 
 option(PONY_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 option(PONY_BUILD_TESTS "Build the tests" ON)
+# OFF leaves `pony gradcheck` (and the double-precision build of the whole tree it needs) out of
+# `pony`, e.g. for the sanitizer pass of scripts/test; the command then says how to get it.
+option(PONY_GRADCHECK_CLI "Build pony gradcheck (links the double-precision libraries)" ON)
 # Sanitizers for every target, e.g. -DPONY_SANITIZE=address,undefined (tests/fuzz/README.md).
 set(PONY_SANITIZE "" CACHE STRING "Comma-separated -fsanitize= list applied to every target (empty: none)")
 if(PONY_SANITIZE)

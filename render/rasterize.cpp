@@ -124,7 +124,7 @@ Var rasterize(Var clip, std::span<const int32_t> faces, const RasterOptions& o) 
   const TileGrid g = TileGrid::make(o.width * o.spp, o.height * o.spp);
   Var out = t.record("rasterize", Shape{N, g.height, g.width, 4}, {clip}, &rasterize_backward);
   int32_t* fcopy = t.alloc_as<int32_t>(std::max<int64_t>(F * 3, 1));
-  std::memcpy(fcopy, faces.data(), sizeof(int32_t) * size_t(F * 3));
+  if (F > 0) std::memcpy(fcopy, faces.data(), sizeof(int32_t) * size_t(F * 3));  // no null source when empty
   t.attrs<RastAttrs>(out) = {fcopy, int32_t(F), N, V, g.width, g.height};
 
   RasterKernelArgs a{};

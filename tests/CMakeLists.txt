@@ -29,8 +29,11 @@ foreach(cmakelists IN LISTS pony_test_dirs)
   add_subdirectory(${dir})
 endforeach()
 
-# Every registered gradient-check case must pass.
-add_test(NAME gradcheck COMMAND $<TARGET_FILE:pony> gradcheck)
+# Every registered gradient-check case must pass (the tests of the f64 libraries check them too).
+if(PONY_GRADCHECK_CLI)
+  add_test(NAME gradcheck COMMAND $<TARGET_FILE:pony> gradcheck)
+  set_tests_properties(gradcheck PROPERTIES ENVIRONMENT "${PONY_TEST_ENV}" TIMEOUT 600)
+endif()
 # Every subcommand answers --help; unknown commands and options are bad input (exit 2).
 add_test(NAME cli_help COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_help.sh $<TARGET_FILE:pony>)
 # Installs the build to a scratch prefix and builds apps/simulator_example against it.
@@ -38,7 +41,6 @@ add_test(NAME install_and_embed
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_and_embed.sh ${CMAKE_BINARY_DIR}
           ${PROJECT_SOURCE_DIR}/apps/simulator_example ${CMAKE_CURRENT_BINARY_DIR}/install_and_embed
           ${CMAKE_CXX_COMPILER})
-set_tests_properties(gradcheck cli_help install_and_embed PROPERTIES ENVIRONMENT "${PONY_TEST_ENV}")
-set_tests_properties(gradcheck PROPERTIES TIMEOUT 600)
+set_tests_properties(cli_help install_and_embed PROPERTIES ENVIRONMENT "${PONY_TEST_ENV}")
 set_tests_properties(cli_help PROPERTIES TIMEOUT 60)
 set_tests_properties(install_and_embed PROPERTIES TIMEOUT 600)
