@@ -117,5 +117,7 @@ Result bench_mlp_fwd_bwd(const Context& ctx);
 Result bench_vit_s8_256(const Context& ctx);
 Result bench_train_step_cpu(const Context& ctx);
 Result bench_train_step_paper(const Context& ctx);
+Result bench_animate(const Context& ctx);
+Result bench_animate_finetune100(const Context& ctx);
 
 }  // namespace pony::bench

@@ -22,6 +22,9 @@ const std::vector<Benchmark>& registry() {
        bench_train_step_cpu},
       {"train_step_paper", "one stage-1 iteration at the paper preset (256^2, T 10, grid 256; 128 below 32 GB free), by part, ms",
        bench_train_step_paper},
+      {"animate", "pony animate of the bundled model's 256x256 example image (load, reconstruct, motion, glb/mp4/PNGs), ms",
+       bench_animate},
+      {"animate_finetune100", "the same with 100 texture fine-tuning steps, ms", bench_animate_finetune100},
   };
   return list;
 }

@@ -18,7 +18,7 @@ add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp features
   ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_mlp.cpp ${PROJECT_SOURCE_DIR}/bench/bench_layers_render.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_dmtet.cpp ${PROJECT_SOURCE_DIR}/bench/bench_vit.cpp
-  ${PROJECT_SOURCE_DIR}/bench/bench_train_step.cpp)
+  ${PROJECT_SOURCE_DIR}/bench/bench_train_step.cpp ${PROJECT_SOURCE_DIR}/bench/bench_animate.cpp)
 # PONY_SOURCE_DIR: where `pony bench` finds its peer scripts (bench/peers/).
 target_compile_definitions(pony PRIVATE PONY_VERSION="${PROJECT_VERSION}" PONY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(pony PRIVATE ${PONY_FLOAT_LIBS} Eigen3::Eigen ${PONY_CLI_GRADCHECK_LIB} OpenCL::OpenCL
