@@ -24,7 +24,7 @@ double image_sharpness(const cv::Mat& rgb) {
   return stddev[0] * stddev[0];
 }
 
-void write_frame_files(const std::filesystem::path& dir, const std::string& id, const FrameFiles& f) {
+void write_frame_files(const std::filesystem::path& dir, const std::string& id, const FrameRecord& f) {
   const int S = f.rgb.rows;
   PONY_CHECK(f.rgb.type() == CV_8UC3 && f.rgb.cols == S && f.mask.type() == CV_8UC1 && f.mask.rows == S &&
                  f.mask.cols == S && f.features.size() == size_t(S) * size_t(S) * kFeatureChannels,

@@ -11,7 +11,10 @@
 
 namespace pony::data {
 
-struct FrameFiles {
+// One frame's contents as written to disk. (Not "FrameFiles": dataset_scan.h's FrameFiles, the
+// paths of a frame, lives in this namespace too, and two definitions of one name broke the
+// one-definition rule; the sanitizer pass caught it as a use-after-free.)
+struct FrameRecord {
   cv::Mat rgb;                  // CV_8UC3 RGB, S x S
   cv::Mat mask;                 // CV_8UC1, S x S
   std::vector<float> features;  // [S,S,16]
@@ -22,7 +25,7 @@ struct FrameFiles {
 // The zero-padded frame id used in file names ("00007").
 std::string frame_id(int frame);
 // Writes <dir>/<id>_*.{png,txt,json}; throws pony::Error naming the file on failure.
-void write_frame_files(const std::filesystem::path& dir, const std::string& id, const FrameFiles& frame);
+void write_frame_files(const std::filesystem::path& dir, const std::string& id, const FrameRecord& frame);
 // Variance of the Laplacian of the grey image: the box file's sharpness (higher = sharper).
 double image_sharpness(const cv::Mat& rgb);
 

@@ -228,7 +228,7 @@ void render_and_write(const SequencePlan& s, const SynthOptions& o, int frame) {
   const MeshRaycaster mesh(p.world.data(), rig.num_vertices(), rig.faces.data(), rig.num_faces());
   const auto vis = keypoint_visibility(mesh, cam, p.keypoints, kKeypointToleranceBodyLengths * s.asset->body.length);
 
-  FrameFiles out;
+  FrameRecord out;
   out.rgb = r.rgb;
   out.mask = r.mask;
   out.features = std::move(r.features);
