@@ -39,6 +39,7 @@ template <class V> void visit(V& v, PoseConfig& c) {
   v("hypotheses", c.hypotheses), v("rot_temp_scalar", c.rot_temp_scalar), v("camera_distance", c.camera_distance);
   v("fov_y_deg", c.fov_y_deg), v("translation_limit", c.translation_limit);
   v("explore_in_pretrain", c.explore_in_pretrain), v("best_hypothesis_cap", c.best_hypothesis_cap);
+  v("mirror_equivariant", c.mirror_equivariant);
 }
 template <class V> void visit(V& v, SkeletonConfig& c) {
   v("bones", c.bones), v("legs_to_body", c.legs_to_body), v("extra_constraints", c.extra_constraints);

@@ -53,6 +53,9 @@ struct PoseConfig {
   // as Ponymation does.
   bool explore_in_pretrain = true;
   double best_hypothesis_cap = 0.8;  // the largest share of frames that take argmax while exploring
+  // Not in the reference (see encoder.h): the pose head also reads the mirrored image, so that a
+  // mirrored image gets the mirrored pose exactly and one side's views cannot explain the other's.
+  bool mirror_equivariant = false;
 };
 
 struct SkeletonConfig {

@@ -1,9 +1,11 @@
 // encoder.cpp: the conv / DINO-token image encoder; see encoder.h.
 #include "core/model/encoder.h"
 
+#include <algorithm>
 #include <string>
 
 #include "autodiff/ops.h"
+#include "core/model/viewpoint.h"
 
 PONY_NS_BEGIN
 
@@ -15,6 +17,18 @@ int log2_exact(int64_t x) {
 }
 // GroupNorm groups: 4 channels per group as Encoder32, else one group.
 int groups_for(int64_t channels) { return channels % 4 == 0 ? int(channels / 4) : 1; }
+
+// x [N,H,W,C] mirrored along W (data, not on the tape).
+Tensor mirror_width(const Tensor& x) {
+  const Shape& s = x.shape();
+  PONY_CHECK(s.ndim == 4, "encoder: mirror_width needs [N,H,W,C], got ", s.str());
+  Tensor out(s);
+  const int64_t rows = s[0] * s[1], W = s[2], C = s[3];
+  for (int64_t r = 0; r < rows; ++r)
+    for (int64_t w = 0; w < W; ++w)
+      std::copy_n(x.data() + (r * W + (W - 1 - w)) * C, C, out.data() + (r * W + w) * C);
+  return out;
+}
 }  // namespace
 
 std::string resolve_encoder_kind(const std::string& kind, bool dino_tokens) {
@@ -47,8 +61,9 @@ Var TokenHead::forward(const ParamVars& pv, Var x) const {
   return reshape(h, Shape{h.shape()[0], h.shape()[1]});
 }
 
-Encoder::Encoder(ParamStore& store, const config::EncoderConfig& c, int image_size, bool dino_tokens, Rng& rng)
-    : config_(c), kind_(resolve_encoder_kind(c.kind, dino_tokens)), image_size_(image_size) {
+Encoder::Encoder(ParamStore& store, const config::EncoderConfig& c, int image_size, bool dino_tokens, Rng& rng,
+                 bool mirror_pose)
+    : config_(c), kind_(resolve_encoder_kind(c.kind, dino_tokens)), image_size_(image_size), mirror_pose_(mirror_pose) {
   PONY_CHECK(c.feature_dim >= 4 && c.feature_dim % 4 == 0, "encoder: feature_dim ", c.feature_dim,
              " must be a positive multiple of 4 (GroupNorm of 4 channels per group)");
   PONY_CHECK(c.token_dim >= 1 && c.token_grid >= 4, "encoder: token_dim ", c.token_dim, " and token_grid ", c.token_grid,
@@ -91,6 +106,10 @@ EncoderOutput Encoder::forward(const ParamVars& pv, const FrameBatch& b) const {
     out.feat_out = feat_out_.forward(pv, patch_out);
     out.feat_key = feat_key_.forward(pv, patch_key);
     out.pose_raw = pose_.forward(pv, patch_key);
+    if (mirror_pose_) {
+      Var mirrored = permute(slice(t.constant(mirror_width(b.tokens)), 3, C, 2 * C), {0, 3, 1, 2});
+      out.pose_raw = mul(add(out.pose_raw, mirror_pose_raw(pose_.forward(pv, mirrored))), real(0.5));
+    }
     return out;
   }
   PONY_CHECK(config_.kind != "auto" || b.tokens.numel() == 0,
@@ -103,15 +122,24 @@ EncoderOutput Encoder::forward(const ParamVars& pv, const FrameBatch& b) const {
   PONY_CHECK(b.feat.numel() > 0 && fs.ndim == 4 && fs[0] == N && fs[1] == S && fs[2] == S && fs[3] == 16,
              "encoder (conv): FrameBatch.feat ", fs.str(), ", expected [", N, ",", S, ",", S,
              ",16] (the conv encoder reads the feat16 maps)");
-  Var x = concat({t.constant(b.rgb) * real(2) - real(1), t.constant(b.feat)}, 3);
-  Var h = permute(x, {0, 3, 1, 2});
-  for (size_t l = 0; l < stem_conv_.size(); ++l)
-    h = leaky_relu(stem_norm_[l].forward(pv, stem_conv_[l].forward(pv, h)), real(0.2));
+  Var h = stem(pv, b.rgb, b.feat);
   out.tokens = permute(h, {0, 2, 3, 1});
   out.feat_out = feat_out_.forward(pv, h);
   out.feat_key = feat_key_.forward(pv, h);
   out.pose_raw = pose_.forward(pv, h);
+  if (mirror_pose_) {
+    Var mirrored = pose_.forward(pv, stem(pv, mirror_width(b.rgb), mirror_width(b.feat)));
+    out.pose_raw = mul(add(out.pose_raw, mirror_pose_raw(mirrored)), real(0.5));
+  }
   return out;
+}
+
+Var Encoder::stem(const ParamVars& pv, const Tensor& rgb, const Tensor& feat) const {
+  Tape& t = pv.tape();
+  Var h = permute(concat({t.constant(rgb) * real(2) - real(1), t.constant(feat)}, 3), {0, 3, 1, 2});
+  for (size_t l = 0; l < stem_conv_.size(); ++l)
+    h = leaky_relu(stem_norm_[l].forward(pv, stem_conv_[l].forward(pv, h)), real(0.2));
+  return h;
 }
 
 PONY_NS_END

@@ -11,6 +11,13 @@
 //   DINO features, which are an input as well as a target in the reference too), log2(H/G)
 //   stages of Conv4x4 s2 p1 + GroupNorm + LeakyReLU(0.2), widths conv_width * 2^i and token_dim
 //   for the last, giving the token map [N,G,G,C]; the three heads all read it.
+// Mirror-equivariant pose (mirror_pose, the config's pose.mirror_equivariant; not in the
+// reference): pose_raw = (head(x) + mirror_pose_raw(head(flip_w x))) / 2, the pose head run on the
+// image and on its horizontal mirror (for conv, the stem runs on the mirrored input too; for dino,
+// the cached token map is mirrored, which is exact only as far as the ViT is flip-equivariant).
+// Then the mirrored image gets exactly the mirrored pose: without it the pose head can explain
+// every image from one side of the animal (the other side's images fitted with head and tail
+// swapped, legal for a front/back-ambiguous silhouette), the collapse seen in docs/accept_cpu_horse.md.
 // Heads: Encoder32 generalised to a G x G input (G a power of two >= 4): log2(G/4) stages of
 // bias-free Conv4x4 s2 p1 + GroupNorm(nf/4) + LeakyReLU(0.2), then a bias-free Conv4x4 s1 p0 to
 // cout, nf = feature_dim, same parameter names as nn/conv.h's Encoder32 ("network.<i>"); at G = 32
@@ -47,15 +54,20 @@ class Encoder {
  public:
   static constexpr int kPoseOutputs = 19;
   // image_size: the frames' side (conv kind); dino_tokens: for kind "auto".
-  Encoder(ParamStore& store, const config::EncoderConfig& config, int image_size, bool dino_tokens, Rng& rng);
+  Encoder(ParamStore& store, const config::EncoderConfig& config, int image_size, bool dino_tokens, Rng& rng,
+          bool mirror_pose = false);
   EncoderOutput forward(const ParamVars& pv, const FrameBatch& batch) const;
   const std::string& kind() const { return kind_; }
   const config::EncoderConfig& config() const { return config_; }
+  bool mirror_pose() const { return mirror_pose_; }
 
  private:
+  Var stem(const ParamVars& pv, const Tensor& rgb, const Tensor& feat) const;  // -> [N,C,G,G]
+
   config::EncoderConfig config_;
   std::string kind_;
   int image_size_ = 0;
+  bool mirror_pose_ = false;
   std::vector<Conv2d> stem_conv_;
   std::vector<GroupNorm> stem_norm_;
   TokenHead feat_out_, feat_key_, pose_;

@@ -119,6 +119,14 @@ Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o, co
   return v;
 }
 
+Var mirror_pose_raw(Var raw) {
+  const Shape& s = raw.shape();
+  PONY_CHECK(s.ndim == 2 && s[1] == kRawSize, "mirror_pose_raw: raw pose must be [N,19], got ", s.str());
+  auto block = [&](int k) { return slice(raw, 1, 4 * k, 4 * k + 4); };
+  return concat({block(1), block(0), block(3), block(2), mul(slice(raw, 1, 16, 17), real(-1)), slice(raw, 1, 17, 19)},
+                1);
+}
+
 Tensor Viewpoint::selected_probabilities() const {
   const int64_t N = int64_t(selected.size());
   PONY_CHECK(probabilities.numel() == N * kHypotheses, "Viewpoint: ", probabilities.numel(), " probabilities for ", N,

@@ -65,6 +65,12 @@ Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& optio
 // has a generator. `explored` (optional) counts the frames that did not take argmax.
 std::vector<int32_t> select_hypotheses(const Tensor& probabilities, int64_t iter, const ViewpointOptions& options,
                                        const HypothesisDraw& draw, int64_t* explored = nullptr);
+// The pose of the horizontally mirrored image, for a bilaterally symmetric (x -> -x) animal:
+// raw [N,19] -> [N,19] with hypotheses 0 <-> 1 and 2 <-> 3 swapped (their orthants differ only in
+// the sign of x, so the same raw values give the forward vector with x negated) and the x
+// translation negated (tanh is odd). The w2c it gives is S w2c S, S = diag(-1, 1, 1, 1), which
+// renders the mirrored image of a symmetric mesh. An involution; linear.
+Var mirror_pose_raw(Var raw);
 // L_hyp = mean over frames of (selected_logit - target)^2, target [N] detached.
 Var hypothesis_loss(const Viewpoint& viewpoint, const Tensor& target);
 

@@ -50,7 +50,8 @@ PonymationModel::PonymationModel(const config::RunConfig& config, bool dino_toke
   config::validate(config_);
   perspective_.fov_y_deg = config_.pose.fov_y_deg;
   // Registration order fixes the parameter layout (and the seeded initial values).
-  encoder_ = std::make_unique<Encoder>(store_, config_.encoder, config_.render.image_size, dino_tokens, init_rng_);
+  encoder_ = std::make_unique<Encoder>(store_, config_.encoder, config_.render.image_size, dino_tokens, init_rng_,
+                                       config_.pose.mirror_equivariant);
   shape_ = std::make_unique<ShapeModel>(store_, shape_model_options(config_), init_rng_);
   appearance_ = std::make_unique<Appearance>(store_, appearance_options(config_), init_rng_);
   if (with_vae) vae_ = std::make_unique<MotionVAE>(store_.scope("vae"), motion_vae_options(config_), init_rng_);

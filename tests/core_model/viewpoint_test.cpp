@@ -164,3 +164,28 @@ TEST(Viewpoint, BadShapesAreErrors) {
   EXPECT_THROW(predict_viewpoint(tape.constant(Tensor(Shape{2, 18})), 0, ViewpointOptions{}), pony::Error);
   EXPECT_THROW(hypothesis_probabilities(Tensor(Shape{2, 3}), 0, ViewpointOptions{}), pony::Error);
 }
+
+TEST(Viewpoint, MirroredRawGivesTheMirroredCamera) {
+  // mirror_pose_raw must give w2c' = S w2c S (S = diag(-1, 1, 1, 1)) with the mirrored
+  // hypothesis selected, and be an involution.
+  Rng rng(11);
+  Tape tape;
+  const Tensor raw = Tensor::randn(Shape{6, 19}, rng);
+  Var r = tape.constant(raw);
+  Var m = mirror_pose_raw(r);
+  const Tensor back = mirror_pose_raw(m).value();
+  for (int64_t i = 0; i < raw.numel(); ++i) ASSERT_EQ(back[i], raw[i]) << i;
+  const Viewpoint v = predict_viewpoint(r, 100000, ViewpointOptions{});
+  const Viewpoint w = predict_viewpoint(m, 100000, ViewpointOptions{});
+  const int mirror_of[4] = {1, 0, 3, 2};
+  const Tensor a = v.w2c.value(), b = w.w2c.value();
+  for (int n = 0; n < 6; ++n) {
+    ASSERT_EQ(w.selected[size_t(n)], mirror_of[v.selected[size_t(n)]]) << n;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        const double s = (i == 0 ? -1.0 : 1.0) * (j == 0 ? -1.0 : 1.0);
+        EXPECT_NEAR(b[n * 16 + i * 4 + j], s * a[n * 16 + i * 4 + j], 1e-5) << n << ": " << i << "," << j;
+      }
+  }
+  EXPECT_THROW(mirror_pose_raw(tape.constant(Tensor(Shape{2, 18}))), pony::Error);
+}

@@ -11,6 +11,7 @@
 #include "core/model/appearance.h"
 #include "core/model/encoder.h"
 #include "core/model/renderer.h"
+#include "core/model/viewpoint.h"
 #include "nn/conv.h"
 #include "render/test_meshes.h"
 
@@ -173,6 +174,42 @@ TEST(Encoder, DinoKindShapesAndTokenLayout) {
   for (int64_t i = 0; i < fo.numel(); ++i) dout += std::abs(fo[i] - fo2[i]), dkey += std::abs(fk[i] - fk2[i]);
   EXPECT_EQ(dout, 0);
   EXPECT_GT(dkey, 1e-4);
+}
+
+// x [N,H,W,C] mirrored along W.
+Tensor mirrored(const Tensor& x) {
+  const Shape& s = x.shape();
+  Tensor out(s);
+  for (int64_t r = 0; r < s[0] * s[1]; ++r)
+    for (int64_t w = 0; w < s[2]; ++w)
+      for (int64_t c = 0; c < s[3]; ++c) out[(r * s[2] + w) * s[3] + c] = x[(r * s[2] + s[2] - 1 - w) * s[3] + c];
+  return out;
+}
+
+TEST(Encoder, MirrorEquivariantPoseGivesTheMirroredImageTheMirroredPose) {
+  for (const bool dino : {false, true}) {
+    SCOPED_TRACE(dino ? "dino" : "conv");
+    Rng rng(5);
+    ParamStore store;
+    Encoder enc(store, tiny_encoder(), 32, dino, rng, /*mirror_pose=*/true);
+    store.finalize();
+    FrameBatch b = random_batch(1, 2, 32, !dino, rng);
+    if (dino) b.tokens = Tensor::randn(Shape{2, 8, 8, 32}, rng);
+    FrameBatch f = b;
+    f.rgb = mirrored(b.rgb);
+    if (!dino) f.feat = mirrored(b.feat);
+    if (dino) f.tokens = mirrored(b.tokens);
+    Tape t;
+    const Tensor p = encode(t, enc, b).pose_raw.value();
+    const Tensor q = mirror_pose_raw(encode(t, enc, f).pose_raw).value();
+    // Exact: the two halves are the same sums taken in the other order.
+    for (int64_t i = 0; i < p.numel(); ++i) ASSERT_EQ(p[i], q[i]) << i;
+    // Not trivially so: the image and its mirror get different poses.
+    const Tensor pf = encode(t, enc, f).pose_raw.value();
+    double d = 0;
+    for (int64_t i = 0; i < p.numel(); ++i) d += std::abs(double(p[i]) - double(pf[i]));
+    EXPECT_GT(d, 1e-4);
+  }
 }
 
 TEST(Encoder, HeadAtGrid32IsEncoder32) {

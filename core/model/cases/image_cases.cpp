@@ -261,6 +261,12 @@ void add_encoder_cases(GradcheckRegistry& r) {
                     const EncoderOutput o = encode(pv, *enc, b);
                     return concat({o.feat_out, o.feat_key, o.pose_raw, reshape(o.tokens, {2, -1})}, 1);
                   });
+  // The mirror-equivariant pose: the stem and the pose head also run on the mirrored frames.
+  auto mstore = std::make_shared<ParamStore>();
+  auto menc = std::make_shared<Encoder>(*mstore, c, 16, false, rng, /*mirror_pose=*/true);
+  add_module_case(r, "image/encoder/conv_mirror_pose[2,16,16,3+16]", mstore,
+                  [](const std::string&) { return std::vector<Tensor>{}; }, {},
+                  [menc, b](const ParamVars& pv, std::span<const Var>) { return encode(pv, *menc, b).pose_raw; });
   // The DINO kind: heads on given token maps (the tokens are checked inputs too).
   config::EncoderConfig d = c;
   d.kind = "dino";

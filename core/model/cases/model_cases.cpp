@@ -23,6 +23,11 @@ void add_viewpoint_cases(GradcheckRegistry& r) {
                  }});
   }
   {
+    const std::string name = "viewpoint/mirror_pose_raw";
+    r.push_back({name, {case_randn(name, 0, Shape{2, 19})}, {},
+                 [](Tape&, std::span<const Var> in) { return mirror_pose_raw(in[0]); }});
+  }
+  {
     const std::string name = "viewpoint/hypothesis_loss";
     Tensor raw = case_randn(name, 0, Shape{2, 19});
     raw[0] -= 3;
