@@ -277,7 +277,7 @@ Var antialias(Var color, Var rast, Var clip, std::span<const int32_t> faces, con
   Var out = t.record("antialias", color.shape(), {color, rast, clip}, &antialias_backward);
   const real* col = color.data();
   real* o = out.data();
-  std::memcpy(o, col, sizeof(real) * size_t(out.numel()));
+  std::copy_n(col, out.numel(), o);  // no memcpy: both are null for an empty batch
   std::vector<std::vector<Rec>> per_view(static_cast<size_t>(N));
   ThreadPool::global().parallel_for(0, N, 1, [&](int64_t v0, int64_t v1) {
     for (int64_t view = v0; view < v1; ++view) {
@@ -306,7 +306,7 @@ Var antialias(Var color, Var rast, Var clip, std::span<const int32_t> faces, con
       if (!per_view[size_t(v)].empty())
         std::memcpy(recs + off[v], per_view[size_t(v)].data(), sizeof(Rec) * per_view[size_t(v)].size());
     int32_t* fcopy = t.alloc_as<int32_t>(std::max<int64_t>(F * 3, 1));
-    std::memcpy(fcopy, faces.data(), sizeof(int32_t) * faces.size());
+    std::copy(faces.begin(), faces.end(), fcopy);
     t.attrs<AAAttrs>(out) = {recs, off, fcopy, N, H, W, C, V};
   }
   return out;

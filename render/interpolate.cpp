@@ -46,7 +46,7 @@ void check_list(const char* op, const PixelList& pl, const Shape& rast) {
 // Copies a pixel list's indices and view offsets to the arena.
 void copy_list(Tape& t, const PixelList& pl, const int32_t*& pix, const int64_t*& off) {
   int32_t* p = t.alloc_as<int32_t>(std::max<int64_t>(pl.size(), 1));
-  std::memcpy(p, pl.index.data(), sizeof(int32_t) * pl.index.size());
+  std::copy(pl.index.begin(), pl.index.end(), p);  // memcpy from an empty vector's null is UB
   int64_t* o = t.alloc_as<int64_t>(pl.views + 1);
   std::memcpy(o, pl.view_offsets.data(), sizeof(int64_t) * size_t(pl.views + 1));
   pix = p;
@@ -152,7 +152,7 @@ Var interpolate_impl(const char* op, Var attr, Var rast, std::span<const int32_t
   InterpAttrs at{nullptr, nullptr, nullptr, int32_t(C), int32_t(V), int32_t(N), int32_t(HW), shared};
   if (pl) copy_list(t, *pl, at.pix, at.view_off);
   int32_t* fcopy = t.alloc_as<int32_t>(std::max<int64_t>(F * 3, 1));
-  std::memcpy(fcopy, faces.data(), sizeof(int32_t) * faces.size());
+  std::copy(faces.begin(), faces.end(), fcopy);
   at.faces = fcopy;
   t.attrs<InterpAttrs>(out) = at;
   const Rows rows{at.pix, at.view_off, HW};

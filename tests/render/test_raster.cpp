@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "autodiff/ops_reduce.h"
 #include "render/camera.h"
 #include "render/interpolate.h"
 #include "render/opencl_runtime.h"
@@ -135,6 +136,20 @@ TEST(Raster, EmptyFrames) {
   none.vertices = Tensor(Shape{3, 3});
   const Tensor r0 = render(none, mvps_of({{0, 0, 4}, {1, 0, 4}}), {8, 8, 1});
   for (int64_t i = 0; i < r0.numel(); ++i) ASSERT_EQ(r0[i], 0);
+  {
+    // No faces at all, through interpolate and its backward (the sanitizer pass runs this: empty
+    // face lists once reached memcpy with a null source).
+    Tape t0;
+    Var verts = t0.input(Tensor::full(Shape{3, 3}, 1));
+    Var clip0 = project_vertices(verts, t0.constant(mvps_of({{0, 0, 4}})));
+    Var rast0 = rasterize(clip0, none.faces, {8, 8, 1});
+    Var ip0 = interpolate(verts, rast0, none.faces);
+    for (int64_t i = 0; i < ip0.numel(); ++i) ASSERT_EQ(ip0.data()[i], 0);
+    Var ipl0 = interpolate_pixels(verts, rast0, none.faces, covered_pixels(rast0));
+    EXPECT_EQ(ipl0.numel(), 0);
+    t0.backward(sum(ip0));
+    for (int64_t i = 0; i < 9; ++i) EXPECT_EQ(verts.grad()[i], 0);
+  }
   // Mesh off screen.
   TriMesh m = make_icosphere(1, 0.2);
   for (int64_t i = 0; i < m.vertices.numel(); i += 3) m.vertices[i] += 30;

@@ -265,6 +265,20 @@ TEST(Antialias, DeterministicAndBatchedEqualsSingleViews) {
   }
 }
 
+TEST(Antialias, NoFacesPassColourThrough) {
+  // An empty face list (nothing to render) leaves the colour as it is, forward and backward.
+  Tape t;
+  const Tensor clip(Shape{1, 3, 4}, std::vector<real>{0, 0, 0, 1, 0.5, 0, 0, 1, 0, 0.5, 0, 1});
+  const std::vector<int32_t> none;
+  Var cl = t.constant(clip);
+  Var rast = rasterize(cl, none, {W, H, 1});
+  Var col = t.input(Tensor::full(Shape{1, H, W, 3}, 0.25));
+  Var out = antialias(col, rast, cl, none);
+  for (int64_t i = 0; i < out.numel(); ++i) ASSERT_EQ(out.data()[i], real(0.25));
+  t.backward(sum(out));
+  for (int64_t i = 0; i < col.numel(); ++i) ASSERT_EQ(col.grad()[i], 1);
+}
+
 TEST(Antialias, BadInputsThrow) {
   Scene s;
   add_quad(s.clip, s.faces, -0.5, 0.5, -0.5, 0.5, 0.2, 1);
