@@ -68,17 +68,15 @@ std::array<double, 4> parse_box(const std::string& s) {
 }  // namespace
 
 int animate_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {},
             {"model", "image", "mask", "features", "box", "out", "frames", "seconds", "fps", "finetune", "lr", "seed",
              "size", "turntable", "chain-steps"},
             "animate");
-  PONY_CHECK(args.positional().empty(), "pony animate: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony animate --help)");
+  args.reject_positional();
   const auto model_path = args.get("model"), image = args.get("image"), out = args.get("out");
   PONY_CHECK(model_path && image && out, "pony animate: --model, --image and --out are required (see --help)");
   PONY_CHECK(!(args.has("frames") && args.has("seconds")), "pony animate: give --frames or --seconds, not both");

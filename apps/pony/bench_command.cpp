@@ -297,11 +297,10 @@ bench::Result run_step_overhead(const bench::Context& ctx) {
 }  // namespace
 
 int bench_main(const std::vector<std::string>& argv) {
-  for (auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {"json", "list"}, {"peer-python", "peer-script", "repeat", "min-time"}, "bench");
   const auto& reg = bench::registry();
   if (args.has("list")) {

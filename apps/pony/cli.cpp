@@ -7,6 +7,17 @@
 
 namespace pony::cli {
 
+bool help_requested(const std::vector<std::string>& argv) {
+  for (const auto& a : argv)
+    if (a == "--help" || a == "-h") return true;
+  return false;
+}
+
+void Args::reject_positional() const {
+  PONY_CHECK(positional_.empty(), "pony ", command_, ": unexpected argument '", positional_.empty() ? "" : positional_[0],
+             "' (see pony ", command_, " --help)");
+}
+
 Args::Args(const std::vector<std::string>& argv, const std::vector<std::string>& flags,
            const std::vector<std::string>& options, const std::string& command)
     : command_(command) {

@@ -20,6 +20,8 @@ class Args {
   // A finite number (std::stod of the whole value); an error naming the option otherwise.
   double get_double(const std::string& name, double fallback) const;
   const std::vector<std::string>& positional() const { return positional_; }
+  // For commands that take no positional arguments: an error naming the first one.
+  void reject_positional() const;
 
  private:
   std::map<std::string, bool> flag_;
@@ -27,6 +29,9 @@ class Args {
   std::vector<std::string> positional_;
   std::string command_;
 };
+
+// Whether argv asks for the command's help (--help or -h anywhere).
+bool help_requested(const std::vector<std::string>& argv);
 
 int info_main(const std::vector<std::string>& args);
 int bench_main(const std::vector<std::string>& args);

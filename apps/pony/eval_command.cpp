@@ -42,15 +42,13 @@ void print_help() {
 }  // namespace
 
 int eval_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {"motion"}, {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples"},
             "eval");
-  PONY_CHECK(args.positional().empty(), "pony eval: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony eval --help)");
+  args.reject_positional();
   const auto model_path = args.get("model"), data_dir = args.get("data"), out = args.get("out");
   PONY_CHECK(model_path && data_dir && out, "pony eval: --model, --data and --out are required (see --help)");
   const std::string split = args.get("split").value_or("test");

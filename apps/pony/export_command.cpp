@@ -30,14 +30,12 @@ void print_help() {
 }  // namespace
 
 int export_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {}, {"model", "out"}, "export");
-  PONY_CHECK(args.positional().empty(), "pony export: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony export --help)");
+  args.reject_positional();
   const auto model_path = args.get("model"), out = args.get("out");
   PONY_CHECK(model_path && out, "pony export: --model and --out are required (see --help)");
   // Loading builds the model from the checkpoint's config and validates every tensor.

@@ -122,11 +122,10 @@ fs::path find_mask(const fs::path& dir, const fs::path& image) {
 }  // namespace
 
 int features_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {}, {"weights", "images", "out", "size", "pca", "facet", "masks"}, "features");
   const auto weights = args.get("weights"), images = args.get("images"), out = args.get("out");
   PONY_CHECK(weights && images && out, "--weights, --images and --out are required (see --help)");

@@ -14,17 +14,17 @@
 namespace pony::cli {
 
 int gradcheck_main(const std::vector<std::string>& argv) {
-  for (auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      std::printf(
-          "usage: pony gradcheck [--json] [--filter SUBSTRING] [--list]\n"
-          "Checks the analytic gradient of every registered op and module against five-point central\n"
-          "finite differences in double precision. A case passes when every gradient element has\n"
-          "relative error |a-b|/max(|a|+|b|,1e-12) <= 1e-6 (or lies under the difference quotient's\n"
-          "round-off floor). Exit status 1 when any case fails.\n");
-      return 0;
-    }
+  if (help_requested(argv)) {
+    std::printf(
+        "usage: pony gradcheck [--json] [--filter SUBSTRING] [--list]\n"
+        "Checks the analytic gradient of every registered op and module against five-point central\n"
+        "finite differences in double precision. A case passes when every gradient element has\n"
+        "relative error |a-b|/max(|a|+|b|,1e-12) <= 1e-6 (or lies under the difference quotient's\n"
+        "round-off floor). Exit status 1 when any case fails.\n");
+    return 0;
+  }
   Args args(argv, {"json", "list"}, {"filter"}, "gradcheck");
+  args.reject_positional();
   const std::string filter = args.get("filter").value_or("");
   GradcheckRegistry reg;
   register_autodiff_cases(reg);

@@ -57,12 +57,12 @@ std::string device_str(cl_device_id d, cl_device_info what) {
 }  // namespace
 
 int info_main(const std::vector<std::string>& argv) {
-  for (auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      std::printf("usage: pony info\nPrints the build type, SIMD flags, thread count and OpenCL devices.\n");
-      return 0;
-    }
+  if (help_requested(argv)) {
+    std::printf("usage: pony info\nPrints the build type, SIMD flags, thread count and OpenCL devices.\n");
+    return 0;
+  }
   Args args(argv, {}, {}, "info");
+  args.reject_positional();
 #ifdef NDEBUG
   const char* build = "Release";
 #else

@@ -52,17 +52,15 @@ void print_help() {
 }  // namespace
 
 int prep_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {"quiet"},
             {"video", "masks", "out", "split", "name", "size", "min-motion", "smooth", "min-length", "margin", "species",
              "weights"},
             "prep");
-  PONY_CHECK(args.positional().empty(), "pony prep: unexpected argument '", args.positional().empty() ? "" : args.positional()[0],
-             "' (see pony prep --help)");
+  args.reject_positional();
   const auto video = args.get("video"), masks = args.get("masks"), out = args.get("out");
   PONY_CHECK(video && masks && out, "pony prep: --video, --masks and --out are required (see pony prep --help)");
   data::PrepOptions o;

@@ -38,14 +38,12 @@ void print_help() {
 }  // namespace
 
 int sample_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   Args args(argv, {}, {"model", "n", "frames", "out", "seed", "fps", "scale", "strip"}, "sample");
-  PONY_CHECK(args.positional().empty(), "pony sample: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony sample --help)");
+  args.reject_positional();
   const auto model_path = args.get("model"), out = args.get("out");
   PONY_CHECK(model_path && out, "pony sample: --model and --out are required (see --help)");
   infer::SampleOptions o;

@@ -57,18 +57,16 @@ void print_help() {
 }  // namespace
 
 int synth_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   const auto& names = pony::data::synth_option_names();
   const auto& flags = pony::data::synth_flag_names();
   std::vector<std::string> options_and_sheet = names;
   options_and_sheet.push_back("contact-sheet");
   Args args(argv, flags, options_and_sheet, "synth");
-  PONY_CHECK(args.positional().empty(), "pony synth: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony synth --help)");
+  args.reject_positional();
   std::map<std::string, std::string> values;
   for (const auto& n : names)
     if (auto v = args.get(n)) values[n] = *v;

@@ -89,11 +89,10 @@ void check_and_write_parallel(const std::filesystem::path& path, int ranks, bool
 int train_run(const std::vector<std::string>& argv, train::Communicator& comm);
 
 int train_main(const std::vector<std::string>& argv) {
-  for (const auto& a : argv)
-    if (a == "--help" || a == "-h") {
-      print_help();
-      return 0;
-    }
+  if (help_requested(argv)) {
+    print_help();
+    return 0;
+  }
   // Under mpirun each rank would otherwise size its thread pool for the whole machine.
   if (train::launched_by_mpi() && !std::getenv("PONY_THREADS"))
     if (const char* local = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE")) {
@@ -121,8 +120,7 @@ int train_main(const std::vector<std::string>& argv) {
 int train_run(const std::vector<std::string>& argv, train::Communicator& comm) {
   Args args(argv, {"resume", "skip-bad", "deterministic"},
             {"preset", "config", "data", "out", "phase", "steps", "seed", "batch-per-rank"}, "train");
-  PONY_CHECK(args.positional().empty(), "pony train: unexpected argument '",
-             args.positional().empty() ? "" : args.positional()[0], "' (see pony train --help)");
+  args.reject_positional();
   PONY_CHECK(args.has("preset") != args.has("config"), "pony train: give exactly one of --preset and --config");
   const auto data_dir = args.get("data"), out = args.get("out");
   PONY_CHECK(data_dir && out, "pony train: --data and --out are required (see --help)");
