@@ -11,30 +11,13 @@
 #include <opencv2/core.hpp>
 
 #include "core/data/dataset_format.h"
+#include "tests/common/temp_dir.h"
 
 namespace pony::data::testing {
 
 namespace fs = std::filesystem;
 
-// A fresh directory, removed with everything in it when the object goes.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("pony_core_data_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using TempDir = pony::test::TempDir;
 
 struct FrameSpec {
   int size = 8;              // RGB and mask are size x size

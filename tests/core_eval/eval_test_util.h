@@ -8,6 +8,8 @@
 #include <string>
 #include <unistd.h>
 
+#include "tests/common/temp_dir.h"
+
 #include <Eigen/Dense>
 
 #include "core/data/animal_rig.h"
@@ -16,20 +18,7 @@
 #include "core/synth/procedural_animal.h"
 
 namespace eval_test {
-
-struct ScratchDir {
-  std::filesystem::path path;
-  explicit ScratchDir(const std::string& tag) {
-    path = std::filesystem::temp_directory_path() /
-           ("pony_eval_test_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(std::random_device{}()));
-    std::filesystem::remove_all(path);
-    std::filesystem::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-};
+using ScratchDir = pony::test::TempDir;
 
 inline Eigen::Matrix4d mat4(const std::array<double, 16>& m) {
   Eigen::Matrix4d out;

@@ -32,10 +32,10 @@ class EvalDataset : public ::testing::Test {
     pony::data::SynthOptions o = pony::data::synth_options_from_strings(
         {{"source", "procedural"}, {"assets", "2"}, {"test-assets", "1"}, {"sequences", "4"},
          {"test-sequences", "2"}, {"frames", "8"}, {"size", "64"}, {"seed", "3"}, {"clips", "walk,trot,canter,gallop"},
-         {"out", (dir_->path / "ds").string()}, {"quiet", "1"}});
+         {"out", (dir_->path() / "ds").string()}, {"quiet", "1"}});
     pony::data::run_synth(o);
-    train_ = new std::vector<FrameTruth>(load_split_truth(dir_->path / "ds", "train"));
-    test_ = new std::vector<FrameTruth>(load_split_truth(dir_->path / "ds", "test"));
+    train_ = new std::vector<FrameTruth>(load_split_truth(dir_->path() / "ds", "train"));
+    test_ = new std::vector<FrameTruth>(load_split_truth(dir_->path() / "ds", "test"));
     train_pred_ = new std::vector<FramePrediction>();
     test_pred_ = new std::vector<FramePrediction>();
     for (const auto& t : *train_) train_pred_->push_back(eval_test::prediction_from_truth(t));
@@ -259,7 +259,7 @@ TEST_F(EvalDataset, Kp3dIgnoresSimilaritiesAndGrowsWithJointNoise) {
 TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
   std::vector<FramePrediction> shuffled(test_pred_->rbegin(), test_pred_->rend());  // any order is fine
   const EvalReport report = evaluate(*train_pred_, *train_, shuffled, *test_);
-  const fs::path out = dir_->path / "metrics.json";
+  const fs::path out = dir_->path() / "metrics.json";
   write_metrics_json(out, report);
   std::ifstream in(out);
   const nlohmann::json j = nlohmann::json::parse(in);
@@ -271,7 +271,7 @@ TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
   EXPECT_EQ(j["counts"]["pck_pairs"], 10000);
   EXPECT_EQ(j["counts"]["velocity_steps"], report.velocity->steps);
   EXPECT_EQ(j["pck_per_keypoint"].size(), 17u);
-  for (const auto& e : fs::directory_iterator(dir_->path))
+  for (const auto& e : fs::directory_iterator(dir_->path()))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
   // Without training predictions the fitted metrics are null, the others still there.
   const nlohmann::json k = nlohmann::json::parse(metrics_to_json(evaluate({}, {}, *test_pred_, *test_)));
@@ -317,5 +317,5 @@ TEST_F(EvalDataset, BadInputsThrowNamingTheProblem) {
   for (auto& f : verts[3].faces) f = std::min<int32_t>(f, int32_t(verts[3].vertices_cam.size() / 3 - 1));
   EXPECT_NE(message([&] { keypoint_transfer_pck(verts, *test_); }).find("vertex indexing"), std::string::npos);
   EXPECT_THROW(velocity_error({}, {}, *test_pred_, *test_), pony::Error);
-  EXPECT_THROW(load_split_truth(dir_->path / "nowhere", "test"), pony::Error);
+  EXPECT_THROW(load_split_truth(dir_->path() / "nowhere", "test"), pony::Error);
 }

@@ -7,22 +7,11 @@
 #include <string>
 #include <unistd.h>
 
+#include "tests/common/temp_dir.h"
+
 namespace synth_test {
 
-// A fresh directory under the system's temp dir, removed when the object dies.
-struct ScratchDir {
-  std::filesystem::path path;
-  explicit ScratchDir(const std::string& tag) {
-    path = std::filesystem::temp_directory_path() /
-           ("pony_synth_test_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(std::random_device{}()));
-    std::filesystem::remove_all(path);
-    std::filesystem::create_directories(path);
-  }
-  ~ScratchDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-};
+using ScratchDir = pony::test::TempDir;
 
 inline std::string read_bytes(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -58,13 +58,13 @@ class SynthDataset : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new ScratchDir("dataset");
-    summary_ = run_synth(synth_options_from_strings(tiny_options(dir_->path / "a", "7")));
+    summary_ = run_synth(synth_options_from_strings(tiny_options(dir_->path() / "a", "7")));
   }
   static void TearDownTestSuite() {
     delete dir_;
     dir_ = nullptr;
   }
-  static fs::path root() { return dir_->path / "a"; }
+  static fs::path root() { return dir_->path() / "a"; }
 
   // The rig of a ground truth's asset: procedural seeds 1, 2 (train) and 100001 (test).
   static const AnimalRig& rig_of(const std::string& name) {
@@ -315,16 +315,16 @@ TEST_F(SynthDataset, Feat16IsTheOracleOfTheRestPoint) {
 
 TEST_F(SynthDataset, SameSeedSameBytesOtherSeedOtherBytes) {
   ScratchDir other("determinism");
-  run_synth(synth_options_from_strings(tiny_options(other.path / "b", "7")));
-  const auto files_a = all_files(root()), files_b = all_files(other.path / "b");
+  run_synth(synth_options_from_strings(tiny_options(other.path() / "b", "7")));
+  const auto files_a = all_files(root()), files_b = all_files(other.path() / "b");
   ASSERT_EQ(files_a, files_b);
   for (const auto& f : files_a)
-    ASSERT_EQ(synth_test::read_bytes(root() / f), synth_test::read_bytes(other.path / "b" / f)) << f;
+    ASSERT_EQ(synth_test::read_bytes(root() / f), synth_test::read_bytes(other.path() / "b" / f)) << f;
 
-  run_synth(synth_options_from_strings(tiny_options(other.path / "c", "8")));
+  run_synth(synth_options_from_strings(tiny_options(other.path() / "c", "8")));
   int differing = 0, compared = 0;
-  for (const auto& p : frame_prefixes(other.path / "c")) {
-    const fs::path rel = fs::relative(p, other.path / "c");
+  for (const auto& p : frame_prefixes(other.path() / "c")) {
+    const fs::path rel = fs::relative(p, other.path() / "c");
     const std::string a = synth_test::read_bytes(root() / (rel.string() + "_rgb.png"));
     differing += a != synth_test::read_bytes(p.string() + "_rgb.png");
     ++compared;
@@ -352,13 +352,13 @@ TEST_F(SynthDataset, ContactSheetShowsTheFilesOnDisk) {
   for (int y = 0; y < 32; ++y)
     for (int x = 0; x < 32; ++x) ASSERT_EQ(sheet.at<cv::Vec3b>(y, 32 + x)[1], small.at<uint8_t>(y, x)) << x << "," << y;
   ScratchDir empty("sheet_empty");
-  EXPECT_THROW(make_contact_sheet(empty.path), pony::Error);
+  EXPECT_THROW(make_contact_sheet(empty.path()), pony::Error);
 }
 
 TEST(SynthOptions, BadOptionsThrow) {
   ScratchDir tmp("options");
   auto with = [&](const std::string& k, const std::string& v) {
-    auto o = tiny_options(tmp.path / "x", "1");
+    auto o = tiny_options(tmp.path() / "x", "1");
     o[k] = v;
     return o;
   };
@@ -371,7 +371,7 @@ TEST(SynthOptions, BadOptionsThrow) {
   EXPECT_THROW(synth_options_from_strings(with("fov", "10,abc")), pony::Error);
   EXPECT_THROW(synth_options_from_strings(with("light", "0.2,1.5")), pony::Error);
   EXPECT_THROW(synth_options_from_strings(with("source", "blender")), pony::Error);
-  EXPECT_THROW(synth_options_from_strings(with("background", (tmp.path / "missing").string())), pony::Error);
+  EXPECT_THROW(synth_options_from_strings(with("background", (tmp.path() / "missing").string())), pony::Error);
   EXPECT_THROW(synth_options_from_strings(with("seed", "-3")), pony::Error);
   EXPECT_THROW(synth_options_from_strings(with("out", "")), pony::Error);
   EXPECT_THROW(run_synth(synth_options_from_strings(with("clips", "moonwalk"))), pony::Error);
@@ -381,11 +381,11 @@ TEST(SynthOptions, BadOptionsThrow) {
   overlap["test-assets"] = "procedural_6";
   EXPECT_THROW(run_synth(synth_options_from_strings(overlap)), pony::Error);
   // A non-empty output directory needs --overwrite.
-  fs::create_directories(tmp.path / "full");
-  { std::ofstream(tmp.path / "full" / "keep.txt") << "x"; }
-  EXPECT_THROW(run_synth(synth_options_from_strings(with("out", (tmp.path / "full").string()))), pony::Error);
-  EXPECT_TRUE(fs::exists(tmp.path / "full" / "keep.txt"));
-  EXPECT_FALSE(fs::exists(tmp.path / "full" / "dataset.json"));
+  fs::create_directories(tmp.path() / "full");
+  { std::ofstream(tmp.path() / "full" / "keep.txt") << "x"; }
+  EXPECT_THROW(run_synth(synth_options_from_strings(with("out", (tmp.path() / "full").string()))), pony::Error);
+  EXPECT_TRUE(fs::exists(tmp.path() / "full" / "keep.txt"));
+  EXPECT_FALSE(fs::exists(tmp.path() / "full" / "dataset.json"));
 }
 
 // Many 2-frame 16 px sequences, for tests that look at per-sequence draws in dataset.json.
@@ -410,44 +410,44 @@ std::string error_of(const std::function<void()>& fn) {
 
 TEST(SynthOptions, BackgroundsFolderJoinsTheMix) {
   ScratchDir tmp("backgrounds");
-  fs::create_directories(tmp.path / "empty");
-  fs::create_directories(tmp.path / "photos");
+  fs::create_directories(tmp.path() / "empty");
+  fs::create_directories(tmp.path() / "photos");
   for (int k = 0; k < 2; ++k) {
     cv::Mat img(40 + 10 * k, 60, CV_8UC3, cv::Scalar(30 + 100 * k, 200, 90));
     cv::circle(img, {20, 20}, 9, cv::Scalar(250, 10, 10), -1);
-    write_image_atomic(tmp.path / "photos" / ("p" + std::to_string(k) + ".png"), img);
+    write_image_atomic(tmp.path() / "photos" / ("p" + std::to_string(k) + ".png"), img);
   }
   auto with = [&](const std::string& dir, const std::string& background = "mixed") {
-    auto o = many_small(tmp.path / "out", 18);
+    auto o = many_small(tmp.path() / "out", 18);
     o["backgrounds"] = dir;
     o["background"] = background;
     return o;
   };
-  const std::string empty = error_of([&] { synth_options_from_strings(with((tmp.path / "empty").string())); });
+  const std::string empty = error_of([&] { synth_options_from_strings(with((tmp.path() / "empty").string())); });
   EXPECT_NE(empty.find("--backgrounds"), std::string::npos) << empty;
   EXPECT_NE(empty.find("no .png/.jpg images"), std::string::npos) << empty;
-  const std::string missing = error_of([&] { synth_options_from_strings(with((tmp.path / "nowhere").string())); });
+  const std::string missing = error_of([&] { synth_options_from_strings(with((tmp.path() / "nowhere").string())); });
   EXPECT_NE(missing.find("not a directory"), std::string::npos) << missing;
-  const std::string solid = error_of([&] { synth_options_from_strings(with((tmp.path / "photos").string(), "solid")); });
+  const std::string solid = error_of([&] { synth_options_from_strings(with((tmp.path() / "photos").string(), "solid")); });
   EXPECT_NE(solid.find("--background mixed"), std::string::npos) << solid;
 
-  run_synth(synth_options_from_strings(with((tmp.path / "photos").string())));
-  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path / "out" / "dataset.json"));
+  run_synth(synth_options_from_strings(with((tmp.path() / "photos").string())));
+  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path() / "out" / "dataset.json"));
   std::map<std::string, int> kinds;
   for (const auto& q : j["train"]["sequences"]) ++kinds[q["background"].get<std::string>()];
   EXPECT_EQ(kinds.size(), 3u);  // 18 draws of three equally likely kinds
   for (const auto& [k, n] : kinds) EXPECT_GE(n, 2) << k;
-  EXPECT_EQ(j["options"]["backgrounds"], (tmp.path / "photos").string());
+  EXPECT_EQ(j["options"]["backgrounds"], (tmp.path() / "photos").string());
 
   // A photo that does not decode fails the run before anything is written.
-  fs::create_directories(tmp.path / "bad");
-  { std::ofstream(tmp.path / "bad" / "broken.png") << "not a png"; }
-  auto bad = with((tmp.path / "bad").string());
-  bad["out"] = (tmp.path / "out_bad").string();
+  fs::create_directories(tmp.path() / "bad");
+  { std::ofstream(tmp.path() / "bad" / "broken.png") << "not a png"; }
+  auto bad = with((tmp.path() / "bad").string());
+  bad["out"] = (tmp.path() / "out_bad").string();
   const std::string broken = error_of([&] { run_synth(synth_options_from_strings(bad)); });
   EXPECT_NE(broken.find("broken.png"), std::string::npos) << broken;
-  EXPECT_FALSE(fs::exists(tmp.path / "out_bad" / "train"));
-  EXPECT_FALSE(fs::exists(tmp.path / "out_bad" / "dataset.json"));
+  EXPECT_FALSE(fs::exists(tmp.path() / "out_bad" / "train"));
+  EXPECT_FALSE(fs::exists(tmp.path() / "out_bad" / "dataset.json"));
 }
 
 // 0 A.D. coats: every sequence draws a texture variant of its asset, recorded in dataset.json,
@@ -456,7 +456,7 @@ TEST(SynthZeroAd, SequencesDrawTextureVariants) {
   const fs::path cache = zeroad_cache_dir();
   if (!zeroad_cache_ready(cache)) GTEST_SKIP() << "0 A.D. cache missing: run scripts/fetch-0ad";
   ScratchDir tmp("coats");
-  auto o = many_small(tmp.path / "out", 8);
+  auto o = many_small(tmp.path() / "out", 8);
   o["source"] = "0ad";
   o["assets"] = "horse";
   o.erase("test-assets");
@@ -464,7 +464,7 @@ TEST(SynthZeroAd, SequencesDrawTextureVariants) {
   o["background"] = "solid";
   o["size"] = "32";
   run_synth(synth_options_from_strings(o));
-  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path / "out" / "dataset.json"));
+  const auto j = nlohmann::json::parse(synth_test::read_bytes(tmp.path() / "out" / "dataset.json"));
   std::vector<std::string> known;
   for (const auto& v : zeroad_texture_variants(cache, "horse")) known.push_back(v.first);
   ASSERT_GE(known.size(), 2u);

@@ -11,7 +11,7 @@
 
 #include "nn/checkpoint.h"
 #include "nn/safetensors.h"
-#include "temp_dir.h"
+#include "tests/common/temp_dir.h"
 #include "error_of.h"
 
 namespace pony {

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "nn/safetensors.h"
-#include "temp_dir.h"
+#include "tests/common/temp_dir.h"
 #include "error_of.h"
 
 namespace pony {

@@ -19,7 +19,7 @@
 
 #include "core/data/dataset_format.h"
 #include "nn/vit_weights.h"
-#include "../nn/temp_dir.h"
+#include "tests/common/temp_dir.h"
 #include "vit_fixture_weights.h"
 
 namespace pony {

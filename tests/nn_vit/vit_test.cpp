@@ -17,7 +17,7 @@
 #include "autodiff/ops_shape.h"
 #include "nn/vit_weights.h"
 #include "../nn/error_of.h"
-#include "../nn/temp_dir.h"
+#include "tests/common/temp_dir.h"
 #include "vit_fixture_weights.h"
 
 namespace pony {

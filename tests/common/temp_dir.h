@@ -1,4 +1,5 @@
-// temp_dir.h: a scratch directory for one test, removed with everything in it at the end.
+// temp_dir.h: a scratch directory for one test, removed with everything in it at the end (shared
+// by the test folders; the tag names the suite in the directory name).
 #pragma once
 #include <unistd.h>
 
@@ -12,10 +13,10 @@ namespace pony::test {
 
 class TempDir {
  public:
-  TempDir() {
+  explicit TempDir(const std::string& tag = "test") {
     static std::atomic<int> counter{0};
     path_ = std::filesystem::temp_directory_path() /
-            ("pony_nn_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+            ("pony_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
     std::filesystem::remove_all(path_);
     std::filesystem::create_directories(path_);
   }
