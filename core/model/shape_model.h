@@ -18,6 +18,7 @@
 // w2c is only read (detached), as the reference's bone projection is.
 #pragma once
 #include <cstdint>
+#include <functional>
 
 #include "core/config/run_config.h"
 #include "core/model/articulation.h"
@@ -62,10 +63,15 @@ class ShapeModel {
   ShapeModelOptions o_;
 };
 
+// Where bone angles [N,20,3] come from instead of the articulation network (the motion VAE's
+// decoded angles in stage 2's render losses); called with the estimated posing state.
+using ArticulateFn = std::function<Var(const PosingState&)>;
+
 // See the header comment. `state`, if given, receives the skeletons, rest pose and weights (for
-// export and the motion VAE's inputs).
+// export and the motion VAE's inputs). `articulate`, if given, replaces the articulation network
+// whatever the iteration.
 PosedMeshes shape_forward(const ParamVars& pv, const ShapeModel& model, const BaseMesh& base,
                           const EncoderOutput& encoder, Var w2c, const Perspective& perspective, int B, int T,
-                          int64_t iter, PosingState* state = nullptr);
+                          int64_t iter, PosingState* state = nullptr, const ArticulateFn& articulate = nullptr);
 
 PONY_NS_END

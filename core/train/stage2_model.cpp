@@ -145,25 +145,20 @@ StepResult Stage2Model::render_step(Tape& tape, const FrameBatch& batch, int64_t
   const Viewpoint vp = predict_viewpoint(e.pose_raw, iter, model_.viewpoint_config());
   const Tensor w2c = vp.w2c.value();
   const BaseMesh base = shape.base.extract(pv, shape.grid_resolution(iter), 0.0);
-  const int64_t V = base.num_vertices();
-  PONY_CHECK(V > 0, "stage 2: the base shape's mesh is empty at iteration ", iter);
-  Var dv = iter >= shape.options().schedule.deform_iter ? shape.deformation.deform(pv, base.vertices, e.feat_key, B, T)
-                                                        : tape.constant(Tensor(Shape{N, V, 3}));
-  Var instance = add(unsqueeze(base.vertices, 0), dv);
-  SkeletonOptions so = shape.options().skeleton;
-  so.attach_legs = iter >= shape.options().schedule.attach_legs_iter;
-  const PosingState st = estimate_posing(instance.value(), B, T, so);
+  PONY_CHECK(base.num_vertices() > 0, "stage 2: the base shape's mesh is empty at iteration ", iter);
   const ArticulationNetwork& art = shape.articulation;
   Tensor teacher;
-  {
-    NoGradGuard ng;
-    teacher = art.forward(pv, e.feat_key, e.tokens, st.rest_bones, w2c, persp).value();
-  }
+  VaeOutput out;
+  const PosedMeshes m = shape_forward(pv, shape, base, e, vp.w2c, persp, B, T, iter, nullptr, [&](const PosingState& st) {
+    {
+      NoGradGuard ng;
+      teacher = art.forward(pv, e.feat_key, e.tokens, st.rest_bones, w2c, persp).value();
+    }
+    Var x = vae_bone_inputs(e.feat_key, e.tokens, st.rest_bones, w2c, persp, art.options());
+    out = encode_decode(pv, model_.vae(), reshape(x, {B, T, teacher.shape()[1], x.shape()[2]}), *rng);
+    return reshape(out.angles, {N, teacher.shape()[1], 3});
+  });
   const int64_t J = teacher.shape()[1];
-  Var x = vae_bone_inputs(e.feat_key, e.tokens, st.rest_bones, w2c, persp, art.options());
-  const VaeOutput out = encode_decode(pv, model_.vae(), reshape(x, {B, T, J, x.shape()[2]}), *rng);
-  Var angles = reshape(out.angles, {N, J, 3});
-  const PosedMeshes m = pose_meshes(dv, instance, angles, st);
   const RenderOutput r = render(pv, model_.appearance(), m.posed, base, vp.w2c, e.feat_out, model_.config().render, persp);
 
   LossInputs in;
@@ -172,7 +167,7 @@ StepResult Stage2Model::render_step(Tape& tape, const FrameBatch& batch, int64_t
   in.p_selected = vp.selected_probabilities();
   // The pose head, deformation and SDF are frozen: their terms (logit, deform_reg, campose, eikonal)
   // would not reach the VAE, so they are left out.
-  in.angles = angles;
+  in.angles = m.angles;
   in.vae_angles = out.angles;
   in.teacher_angles = teacher.reshaped(Shape{B, T, J, 3});
   in.mu = out.mu;
