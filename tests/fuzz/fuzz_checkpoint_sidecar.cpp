@@ -57,10 +57,7 @@ bool fuzz_one(const uint8_t* data, size_t size) {
 
 }  // namespace
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  fuzz_one(data, size);
-  return 0;
-}
+PONY_FUZZ_LIBFUZZER_ENTRY(fuzz_one)
 
 #ifndef PONY_LIBFUZZER
 namespace {

@@ -2,8 +2,8 @@
 // corpus writing, temp files for parsers that only read files, and an allocation cap.
 //
 // A target file defines `bool fuzz_one(data, size)` (true: accepted; catches pony::Error only),
-// LLVMFuzzerTestOneInput calling it and, outside PONY_LIBFUZZER, a seed list and `main` calling
-// fuzz_main(...). The same file then builds either
+// PONY_FUZZ_LIBFUZZER_ENTRY(fuzz_one) (libFuzzer's entry point calling it) and, outside
+// PONY_LIBFUZZER, a seed list and `main` calling fuzz_main(...). The same file then builds either
 // - plain (CTest): `fuzz_<x> [iterations] [seed]` mutates the seeds (byte edits, truncation,
 //   little-endian counts and textual numbers swapped for absurd values or other JSON types,
 //   dictionary tokens, splices) and runs the target on each; any exception other than
@@ -342,3 +342,10 @@ inline int fuzz_main(int argc, char** argv, const Target& t) {
 }
 
 }  // namespace pony::fuzz
+
+// libFuzzer's entry point, running `fn` (a target's fuzz_one) on each input.
+#define PONY_FUZZ_LIBFUZZER_ENTRY(fn)                                        \
+  extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) { \
+    fn(data, size);                                                          \
+    return 0;                                                                \
+  }
