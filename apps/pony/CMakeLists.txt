@@ -12,7 +12,7 @@ else()
   set(PONY_CLI_GRADCHECK_LIB pony_cli_gradcheck)
 endif()
 
-add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp features_command.cpp synth_command.cpp
+add_executable(pony main.cpp cli.cpp info_command.cpp bench_command.cpp bench_mpi.cpp features_command.cpp synth_command.cpp
   prep_command.cpp train_command.cpp eval_command.cpp sample_command.cpp animate_command.cpp export_command.cpp
   ${PROJECT_SOURCE_DIR}/bench/registry.cpp ${PROJECT_SOURCE_DIR}/bench/peer.cpp
   ${PROJECT_SOURCE_DIR}/bench/bench_gemm.cpp ${PROJECT_SOURCE_DIR}/bench/bench_tape.cpp
