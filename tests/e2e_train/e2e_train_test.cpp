@@ -156,3 +156,66 @@ TEST(EndToEnd, ForwardIsDeterministic) {
   ASSERT_EQ(a.numel(), b.numel());
   for (int64_t i = 0; i < a.numel(); ++i) ASSERT_EQ(a[i], b[i]) << i;
 }
+
+namespace {
+// x [N,H,W,...] mirrored along W (any number of trailing channels).
+Tensor mirror_width(const Tensor& x) {
+  const Shape& s = x.shape();
+  const int64_t rows = s[0] * s[1], W = s[2], C = x.numel() / (rows * W);
+  Tensor out(s);
+  for (int64_t r = 0; r < rows; ++r)
+    for (int64_t w = 0; w < W; ++w)
+      for (int64_t c = 0; c < C; ++c) out[(r * W + w) * C + c] = x[(r * W + (W - 1 - w)) * C + c];
+  return out;
+}
+}  // namespace
+
+TEST(EndToEnd, MirrorEquivariantPoseMirrorsTheReconstruction) {
+  // With pose.mirror_equivariant, the mirrored image gets the mirrored camera S w2c S, and (the
+  // base shape being symmetric, before articulation and deformation) the mirrored silhouette.
+  Scratch dir;
+  const fs::path data = dir.path / "data";
+  data::run_synth(data::synth_options_from_strings({{"sequences", "1"},
+                                                    {"test-sequences", "0"},
+                                                    {"assets", "1"},
+                                                    {"frames", "4"},
+                                                    {"size", "32"},
+                                                    {"seed", "5"},
+                                                    {"out", data.string()},
+                                                    {"quiet", "1"}}));
+  config::RunConfig cfg = test_config();
+  cfg.pose.mirror_equivariant = true;
+  // Hypotheses ranked from the start (uniform probabilities would tie every frame to hypothesis
+  // 0 by argmax, the image and its mirror alike); no articulation or deformation.
+  cfg.schedule.uniform_hypotheses_until = 0;
+  cfg.schedule.articulation_iter = cfg.schedule.deform_iter = 1000;
+  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
+  data::LoaderOptions lo = train::phase_loader_options(cfg.train.stage1, cfg.train, cfg.render.image_size);
+  lo.shuffle = false;
+  lo.flip = false;
+  data::ClipLoader loader(index, lo);
+  const FrameBatch batch = train::stack_clips({loader.get(0)});
+  FrameBatch mirrored = batch;
+  for (Tensor* t : {&mirrored.rgb, &mirrored.mask, &mirrored.valid, &mirrored.feat}) *t = mirror_width(*t);
+  train::PonymationModel model(cfg, false);
+  Tape tape;
+  NoGradGuard ng;
+  const train::Reconstruction a = model.reconstruct(tape, batch, 100, false);
+  const train::Reconstruction b = model.reconstruct(tape, mirrored, 100, false);
+  const Tensor wa = a.viewpoint.w2c.value(), wb = b.viewpoint.w2c.value();
+  for (int64_t n = 0; n < batch.frames(); ++n)
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        const double s = (i == 0 ? -1.0 : 1.0) * (j == 0 ? -1.0 : 1.0);
+        ASSERT_NEAR(wb[n * 16 + i * 4 + j], s * wa[n * 16 + i * 4 + j], 1e-5) << n << ": " << i << "," << j;
+      }
+  // The silhouettes agree up to the tet grid's own asymmetry along the mesh outline.
+  const Tensor ma = mirror_width(a.render.mask.value()), mb = b.render.mask.value();
+  int64_t agree = 0, covered = 0;
+  for (int64_t p = 0; p < ma.numel(); ++p) {
+    agree += (ma[p] > 0.5f) == (mb[p] > 0.5f);
+    covered += ma[p] > 0.5f;
+  }
+  EXPECT_GT(covered, 0);
+  EXPECT_GT(double(agree) / double(ma.numel()), 0.98);
+}
