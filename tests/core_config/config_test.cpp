@@ -51,6 +51,10 @@ TEST(RunConfig, EveryPresetLoadsAndValidates) {
   // Only the named fields change: the cpu preset keeps the reference loss weights.
   EXPECT_DOUBLE_EQ(cpu.loss.mask, 10);
   EXPECT_DOUBLE_EQ(cpu.loss.feature, 10);
+  // The mirror-equivariant pose head is ours, not the reference's: on for cpu only.
+  EXPECT_TRUE(cpu.pose.mirror_equivariant);
+  EXPECT_FALSE(pc::preset_config("paper").pose.mirror_equivariant);
+  EXPECT_FALSE(tiny.pose.mirror_equivariant);
 }
 
 TEST(RunConfig, UnknownPresetListsTheKnownOnes) {
