@@ -255,9 +255,11 @@ FrameTensors load_frame_unguarded(const FrameFiles& files, const FrameLoadOption
   if (options.ground_truth && !files.gt.empty()) {
     f.gt = read_ground_truth(files.gt);
     if (source_size != s) {
-      // keypoints_2d are in the crop's pixels; keep them in the resized image's pixels.
+      // keypoints_2d are in the crop's pixels; keep them in the resized image's pixels, and say so
+      // (image_size is the grid they are stated in).
       const double scale = double(s) / source_size;
       for (auto& k : f.gt->keypoints_2d) k[0] *= scale, k[1] *= scale;
+      f.gt->image_size = s;
     }
   }
   return f;

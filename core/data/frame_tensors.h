@@ -47,7 +47,7 @@ struct FrameTensors {
   int size = 0;
   std::vector<float> rgb, mask, dt, valid, feat;  // shapes above
   BoxRecord box;
-  std::optional<GroundTruth> gt;
+  std::optional<GroundTruth> gt;  // keypoints_2d in the S x S grid (image_size = S), the rest as read
 };
 
 struct FrameLoadOptions {

@@ -241,6 +241,9 @@ TEST(FrameTensors, RgbAndMaskAreResizedToTheLoaderSize) {
   // Keypoints follow the image into the new pixel grid.
   const auto gt = testing::test_ground_truth(8, 0);
   EXPECT_DOUBLE_EQ(clip.ground_truth[0]->keypoints_2d[3][0], 2 * gt.keypoints_2d[3][0]);
+  // ... and image_size says which grid that is (eval --motion divides by it).
+  EXPECT_EQ(gt.image_size, 8);
+  EXPECT_EQ(clip.ground_truth[0]->image_size, 16);
 }
 
 }  // namespace

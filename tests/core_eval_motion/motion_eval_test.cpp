@@ -159,6 +159,31 @@ TEST_F(MotionEval, WindowsHoldTheGroundTruthInCropUnits) {
   EXPECT_THROW(motion_windows(*model_, kIter, *dir_ / "ds", "test", 7), pony::Error);  // no sequence that long
 }
 
+TEST_F(MotionEval, WindowsHoldTheGroundTruthInCropUnitsWhenTheModelRendersSmaller) {
+  // 64-pixel data for the 32-pixel tiny model: the loader resizes the frames and their
+  // keypoints_2d, and the windows must still state the truth in 256-pixel crop units (once they
+  // came out halved, which put the test windows' keypoints far from every generator's).
+  const fs::path ds = *dir_ / "ds64";
+  data::run_synth(data::synth_options_from_strings({{"source", "procedural"},
+                                                    {"assets", "1"},
+                                                    {"sequences", "1"},
+                                                    {"test-sequences", "1"},
+                                                    {"frames", "3"},
+                                                    {"size", "64"},
+                                                    {"seed", "6"},
+                                                    {"out", ds.string()},
+                                                    {"quiet", "1"}}));
+  ASSERT_NE(model_->config().render.image_size, 64);
+  const std::vector<MotionWindow> w = motion_windows(*model_, kIter, ds, "test", 3);
+  const std::vector<FrameTruth> truths = load_split_truth(ds, "test");
+  ASSERT_EQ(w.size(), 1u);
+  ASSERT_EQ(truths.size(), 3u);
+  for (int t = 0; t < 3; ++t) {
+    const Eigen::MatrixXd expected = keypoints_2d_matrix(truths[size_t(t)].gt) * 4.0;  // 64 -> 256
+    EXPECT_LT((w[0].truth[size_t(t)] - expected).cwiseAbs().maxCoeff(), 1e-9) << t;
+  }
+}
+
 TEST_F(MotionEval, StaticBaselineIsTheRestSkeletonsJoints) {
   const MotionEvalResult& r = result();
   const std::vector<MotionWindow> windows = motion_windows(*model_, kIter, *dir_ / "ds", "test", 0);
