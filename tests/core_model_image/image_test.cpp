@@ -176,14 +176,17 @@ TEST(Encoder, DinoKindShapesAndTokenLayout) {
   EXPECT_GT(dkey, 1e-4);
 }
 
-// x [N,H,W,C] mirrored along W.
-Tensor mirrored(const Tensor& x) {
-  const Shape& s = x.shape();
-  Tensor out(s);
-  for (int64_t r = 0; r < s[0] * s[1]; ++r)
-    for (int64_t w = 0; w < s[2]; ++w)
-      for (int64_t c = 0; c < s[3]; ++c) out[(r * s[2] + w) * s[3] + c] = x[(r * s[2] + s[2] - 1 - w) * s[3] + c];
-  return out;
+TEST(Encoder, MirrorWidthReversesColumns) {
+  // [1,2,3] (no channel axis) and [1,1,3,2]: column w takes column W-1-w, channels kept together.
+  const Tensor a(Shape{1, 2, 3}, {1, 2, 3, 4, 5, 6});
+  const Tensor ma = mirror_width(a);
+  const real ea[6] = {3, 2, 1, 6, 5, 4};
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(ma[i], ea[i]) << i;
+  const Tensor b(Shape{1, 1, 3, 2}, {1, 2, 3, 4, 5, 6});
+  const Tensor mb = mirror_width(b);
+  const real eb[6] = {5, 6, 3, 4, 1, 2};
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(mb[i], eb[i]) << i;
+  EXPECT_THROW(mirror_width(Tensor(Shape{4, 4})), pony::Error);
 }
 
 TEST(Encoder, MirrorEquivariantPoseGivesTheMirroredImageTheMirroredPose) {
@@ -196,9 +199,9 @@ TEST(Encoder, MirrorEquivariantPoseGivesTheMirroredImageTheMirroredPose) {
     FrameBatch b = random_batch(1, 2, 32, !dino, rng);
     if (dino) b.tokens = Tensor::randn(Shape{2, 8, 8, 32}, rng);
     FrameBatch f = b;
-    f.rgb = mirrored(b.rgb);
-    if (!dino) f.feat = mirrored(b.feat);
-    if (dino) f.tokens = mirrored(b.tokens);
+    f.rgb = mirror_width(b.rgb);
+    if (!dino) f.feat = mirror_width(b.feat);
+    if (dino) f.tokens = mirror_width(b.tokens);
     Tape t;
     const Tensor p = encode(t, enc, b).pose_raw.value();
     const Tensor q = mirror_pose_raw(encode(t, enc, f).pose_raw).value();

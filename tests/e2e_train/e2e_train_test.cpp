@@ -5,12 +5,14 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <map>
 #include <numeric>
 
 #include "autodiff/tape.h"
 #include "core/config/run_config.h"
 #include "core/data/clip_loader.h"
 #include "core/data/dataset_scan.h"
+#include "core/model/encoder.h"
 #include "core/synth/synth.h"
 #include "core/train/phase_driver.h"
 #include "core/train/ponymation_step.h"
@@ -43,6 +45,30 @@ config::RunConfig test_config() {
   return c;
 }
 
+// A procedural training set of one animal at 32 pixels (no test split) in `dir`.
+void make_dataset(const fs::path& dir, int sequences, int frames, int seed, const char* clips = nullptr) {
+  std::map<std::string, std::string> o = {{"sequences", std::to_string(sequences)},
+                                          {"test-sequences", "0"},
+                                          {"assets", "1"},
+                                          {"frames", std::to_string(frames)},
+                                          {"size", "32"},
+                                          {"seed", std::to_string(seed)},
+                                          {"out", dir.string()},
+                                          {"quiet", "1"}};
+  if (clips) o["clips"] = clips;
+  data::run_synth(data::synth_options_from_strings(o));
+}
+
+// The dataset's first stage-1 clip, unshuffled and unflipped, as a batch.
+FrameBatch first_clip(const fs::path& data, const config::RunConfig& cfg) {
+  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
+  data::LoaderOptions lo = train::phase_loader_options(cfg.train.stage1, cfg.train, cfg.render.image_size);
+  lo.shuffle = false;
+  lo.flip = false;
+  data::ClipLoader loader(index, lo);
+  return train::stack_clips({loader.get(0)});
+}
+
 // Mean IoU between the rendered mask (> 0.5) and the ground truth (> 0.9) over a batch.
 double mask_iou(train::PonymationModel& model, const FrameBatch& batch, int64_t iter) {
   Tape tape;
@@ -68,15 +94,7 @@ double mask_iou(train::PonymationModel& model, const FrameBatch& batch, int64_t 
 TEST(EndToEnd, TinyTrainingFitsTheSilhouette) {
   Scratch dir;
   const fs::path data = dir.path / "data";
-  data::run_synth(data::synth_options_from_strings({{"sequences", "2"},
-                                                    {"test-sequences", "0"},
-                                                    {"assets", "1"},
-                                                    {"frames", "6"},
-                                                    {"size", "32"},
-                                                    {"seed", "4"},
-                                                    {"clips", "walk"},
-                                                    {"out", data.string()},
-                                                    {"quiet", "1"}}));
+  make_dataset(data, 2, 6, 4, "walk");
   const config::RunConfig cfg = test_config();
   const data::DatasetIndex index = data::scan_dataset(data, "train", {});
   train::PonymationModel model(cfg, false);
@@ -130,21 +148,9 @@ TEST(EndToEnd, TinyTrainingFitsTheSilhouette) {
 TEST(EndToEnd, ForwardIsDeterministic) {
   Scratch dir;
   const fs::path data = dir.path / "data";
-  data::run_synth(data::synth_options_from_strings({{"sequences", "1"},
-                                                    {"test-sequences", "0"},
-                                                    {"assets", "1"},
-                                                    {"frames", "4"},
-                                                    {"size", "32"},
-                                                    {"seed", "9"},
-                                                    {"out", data.string()},
-                                                    {"quiet", "1"}}));
+  make_dataset(data, 1, 4, 9);
   const config::RunConfig cfg = test_config();
-  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
-  data::LoaderOptions lo = train::phase_loader_options(cfg.train.stage1, cfg.train, cfg.render.image_size);
-  lo.shuffle = false;
-  lo.flip = false;
-  data::ClipLoader loader(index, lo);
-  const FrameBatch batch = train::stack_clips({loader.get(0)});
+  const FrameBatch batch = first_clip(data, cfg);
   auto run_once = [&] {
     train::PonymationModel model(cfg, false);
     Tape tape;
@@ -157,44 +163,19 @@ TEST(EndToEnd, ForwardIsDeterministic) {
   for (int64_t i = 0; i < a.numel(); ++i) ASSERT_EQ(a[i], b[i]) << i;
 }
 
-namespace {
-// x [N,H,W,...] mirrored along W (any number of trailing channels).
-Tensor mirror_width(const Tensor& x) {
-  const Shape& s = x.shape();
-  const int64_t rows = s[0] * s[1], W = s[2], C = x.numel() / (rows * W);
-  Tensor out(s);
-  for (int64_t r = 0; r < rows; ++r)
-    for (int64_t w = 0; w < W; ++w)
-      for (int64_t c = 0; c < C; ++c) out[(r * W + w) * C + c] = x[(r * W + (W - 1 - w)) * C + c];
-  return out;
-}
-}  // namespace
-
 TEST(EndToEnd, MirrorEquivariantPoseMirrorsTheReconstruction) {
   // With pose.mirror_equivariant, the mirrored image gets the mirrored camera S w2c S, and (the
   // base shape being symmetric, before articulation and deformation) the mirrored silhouette.
   Scratch dir;
   const fs::path data = dir.path / "data";
-  data::run_synth(data::synth_options_from_strings({{"sequences", "1"},
-                                                    {"test-sequences", "0"},
-                                                    {"assets", "1"},
-                                                    {"frames", "4"},
-                                                    {"size", "32"},
-                                                    {"seed", "5"},
-                                                    {"out", data.string()},
-                                                    {"quiet", "1"}}));
+  make_dataset(data, 1, 4, 5);
   config::RunConfig cfg = test_config();
   cfg.pose.mirror_equivariant = true;
   // Hypotheses ranked from the start (uniform probabilities would tie every frame to hypothesis
   // 0 by argmax, the image and its mirror alike); no articulation or deformation.
   cfg.schedule.uniform_hypotheses_until = 0;
   cfg.schedule.articulation_iter = cfg.schedule.deform_iter = 1000;
-  const data::DatasetIndex index = data::scan_dataset(data, "train", {});
-  data::LoaderOptions lo = train::phase_loader_options(cfg.train.stage1, cfg.train, cfg.render.image_size);
-  lo.shuffle = false;
-  lo.flip = false;
-  data::ClipLoader loader(index, lo);
-  const FrameBatch batch = train::stack_clips({loader.get(0)});
+  const FrameBatch batch = first_clip(data, cfg);
   FrameBatch mirrored = batch;
   for (Tensor* t : {&mirrored.rgb, &mirrored.mask, &mirrored.valid, &mirrored.feat}) *t = mirror_width(*t);
   train::PonymationModel model(cfg, false);
