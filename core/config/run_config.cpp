@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "autodiff/error.h"
+#include "core/config/json_integer.h"
 // Generated from presets/*.json at build time (the installed library needs no source tree).
 #include "core_presets/cpu_json.h"
 #include "core_presets/paper_json.h"
@@ -98,18 +99,8 @@ class Reader {
     auto it = object_.find(name);
     if (it == object_.end()) return;
     if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
-      // nlohmann converts 1.5 or 4294967297 to an int silently (truncating or wrapping).
-      bool fits = false;
-      if (it->is_number_unsigned()) {
-        fits = it->template get<uint64_t>() <= uint64_t(std::numeric_limits<T>::max());
-      } else if (it->is_number_integer()) {
-        const int64_t v = it->template get<int64_t>();
-        fits = std::is_signed_v<T> ? v >= int64_t(std::numeric_limits<T>::min()) &&
-                                         v <= int64_t(std::numeric_limits<T>::max())
-                                   : v >= 0;
-      }
-      PONY_CHECK(fits, origin_, ": field '", full(name), "' must be an integer in the range of its type, got ",
-                 it->dump());
+      field = require_json_integer<T>(*it, origin_ + ": field '" + full(name) + "'");
+      return;
     }
     try {
       T value = it->template get<T>();

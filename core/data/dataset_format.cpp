@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "autodiff/error.h"
+#include "core/config/json_integer.h"
 
 namespace pony::data {
 
@@ -129,19 +130,22 @@ GroundTruth read_ground_truth(const std::filesystem::path& path) {
   }
   GroundTruth gt;
   std::string field;
+  const auto where = [&](const std::string& f) { return "ground truth " + path.string() + ": field '" + f + "'"; };
   try {
     field = "asset", gt.asset = j.at("asset").get<std::string>();
     field = "species", gt.species = j.at("species").get<std::string>();
     field = "clip", gt.clip = j.at("clip").get<std::string>();
-    field = "frame", gt.frame = j.at("frame").get<int64_t>();
+    field = "frame", gt.frame = require_json_integer<int64_t>(j.at("frame"), where("frame"));
     field = "camera.fov_y_deg", gt.fov_y_deg = j.at("camera").at("fov_y_deg").get<double>();
     field = "camera.w2c", gt.w2c = j.at("camera").at("w2c").get<std::array<double, 16>>();
-    field = "camera.image_size", gt.image_size = j.at("camera").at("image_size").get<int>();
+    field = "camera.image_size", gt.image_size = require_json_integer<int>(j.at("camera").at("image_size"), where(field));
     field = "keypoints_2d", gt.keypoints_2d = j.at("keypoints_2d").get<std::vector<std::array<double, 3>>>();
     field = "keypoints_3d", gt.keypoints_3d = j.at("keypoints_3d").get<std::vector<std::array<double, 3>>>();
     field = "bones";
     for (const auto& b : j.at("bones")) {
-      gt.bones.push_back({b.at("name").get<std::string>(), b.at("parent").get<int>(),
+      const std::string i = std::to_string(gt.bones.size());
+      gt.bones.push_back({b.at("name").get<std::string>(),
+                          require_json_integer<int>(b.at("parent"), where("bones[" + i + "].parent")),
                           b.at("world").get<std::array<double, 16>>()});
     }
   } catch (const nlohmann::json::exception& e) {

@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "autodiff/error.h"
+#include "core/config/json_integer.h"
 #include "core/data/dataset_format.h"
 #include "core/data/frame_tensors.h"
 
@@ -208,7 +209,7 @@ void read_info(const fs::path& path, DatasetIndex& index, std::vector<ScanProble
     PONY_CHECK(j.is_object(), "expected a JSON object");
     // Unknown keys are fine here: writers add licence, attribution and asset lists.
     field = "image_size";
-    if (j.contains(field)) index.image_size = j.at(field).get<int>();
+    if (j.contains(field)) index.image_size = require_json_integer<int>(j.at(field), "field '" + field + "'");
     PONY_CHECK(index.image_size >= 0, "field image_size must be positive");
     field = "species";
     if (j.contains(field)) index.species = j.at(field).get<std::string>();

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "autodiff/error.h"
+#include "core/config/json_integer.h"
 #include "core/data/dataset_format.h"
 #include "core/features/vit_features.h"
 #include "core/prep/crop.h"
@@ -59,7 +60,7 @@ void check_existing_info(const std::filesystem::path& info_path, int size) {
   }
   PONY_CHECK(j.is_object(), "prep: ", info_path.string(), " is not a JSON object");
   if (j.contains("image_size"))
-    PONY_CHECK(j["image_size"].is_number_integer() && j["image_size"].get<int>() == size, "prep: ", info_path.string(),
+    PONY_CHECK(json_integer<int>(j["image_size"]) == size, "prep: ", info_path.string(),
                ": image_size is ", j["image_size"].dump(), " but --size is ", size,
                "; one dataset holds one crop size");
   if (j.contains("source"))

@@ -2,9 +2,13 @@
 // unknown keys and wrong types are errors naming the full field path, and to_json round-trips.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
 #include "autodiff/error.h"
+#include "core/config/json_integer.h"
 #include "core/config/run_config.h"
 
 namespace pc = pony::config;
@@ -95,6 +99,33 @@ TEST(RunConfig, WrongTypesAndBadValuesNameTheField) {
   EXPECT_NE(odd.find("grid_res"), std::string::npos) << odd;
   EXPECT_NE(error_of("{not json"), "");
   EXPECT_NE(error_of("[1, 2]"), "");
+  // Integers are never truncated, wrapped or cast from an overflowing float.
+  for (const char* v : {"64.5", "1e300", "4294967360", "-1e300"}) {
+    const auto e = error_of(std::string(R"({"sdf": {"grid_res": )") + v + "}}");
+    EXPECT_NE(e.find("'sdf.grid_res' must be an integer in ["), std::string::npos) << v << ": " << e;
+  }
+}
+
+TEST(JsonInteger, AcceptsOnlyIntegersInTheRangeOfTheType) {
+  using J = nlohmann::json;
+  EXPECT_EQ(pony::json_integer<int>(J(7)), 7);
+  EXPECT_EQ(pony::json_integer<int>(J(-7)), -7);
+  EXPECT_EQ(pony::json_integer<int>(J(int64_t(INT32_MAX))), INT32_MAX);
+  EXPECT_EQ(pony::json_integer<int>(J(int64_t(INT32_MIN))), INT32_MIN);
+  EXPECT_EQ(pony::json_integer<int>(J(int64_t(INT32_MAX) + 1)), std::nullopt);
+  EXPECT_EQ(pony::json_integer<int>(J(int64_t(INT32_MIN) - 1)), std::nullopt);
+  EXPECT_EQ(pony::json_integer<int64_t>(J(UINT64_MAX)), std::nullopt);
+  EXPECT_EQ(pony::json_integer<uint64_t>(J(UINT64_MAX)), UINT64_MAX);
+  EXPECT_EQ(pony::json_integer<uint32_t>(J(-1)), std::nullopt);
+  EXPECT_EQ(pony::json_integer<uint8_t>(J(256)), std::nullopt);
+  for (const J& bad : {J(3.0), J(1e300), J(-1e300), J(std::nan("")), J("3"), J(true), J(nullptr), J::array({3})})
+    EXPECT_EQ(pony::json_integer<int>(bad), std::nullopt) << bad.dump();
+  try {
+    pony::require_json_integer<int16_t>(J(40000), "f.json: field 'n'");
+    ADD_FAILURE() << "no error";
+  } catch (const pony::Error& e) {
+    EXPECT_STREQ(e.what(), "f.json: field 'n' must be an integer in [-32768, 32767], got 40000");
+  }
 }
 
 TEST(RunConfig, JsonRoundTripsEveryField) {

@@ -80,10 +80,54 @@ TEST(Scan, ReadsDatasetJsonAndChecksTheImageSize) {
   EXPECT_NE(e.find("000000_rgb.png"), std::string::npos) << e;
   EXPECT_NE(e.find("image_size 16"), std::string::npos) << e;
 
-  write_text_atomic(tmp.path() / "dataset.json", R"({"image_size": "big"})");
-  const std::string e2 = scan_error(tmp.path(), quiet());
-  EXPECT_NE(e2.find("dataset.json"), std::string::npos) << e2;
-  EXPECT_NE(e2.find("image_size"), std::string::npos) << e2;
+  for (const char* bad : {R"({"image_size": "big"})", R"({"image_size": 1e300})", R"({"image_size": 8.0})"}) {
+    write_text_atomic(tmp.path() / "dataset.json", bad);
+    const std::string e2 = scan_error(tmp.path(), quiet());
+    EXPECT_NE(e2.find("dataset.json"), std::string::npos) << bad << ": " << e2;
+    EXPECT_NE(e2.find("image_size"), std::string::npos) << bad << ": " << e2;
+  }
+}
+
+// Integers in ground-truth and dataset files are read checked: a float, an overflowing float
+// (undefined behaviour in a plain cast; libFuzzer's finding) or an out-of-range integer is an
+// error naming the file and the field, never a truncated or wrapped value.
+TEST(Scan, GroundTruthIntegersAreCheckedAndNamed) {
+  TempDir tmp;
+  GroundTruth gt = testing::test_ground_truth(8, 3);
+  gt.bones.push_back({"root", -1, {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}});
+  const fs::path path = tmp.path() / "000000_gt.json";
+  write_text_atomic(path, ground_truth_to_json(gt));
+  const GroundTruth back = read_ground_truth(path);
+  EXPECT_EQ(back.image_size, 8);
+  EXPECT_EQ(back.frame, 3);
+  ASSERT_EQ(back.bones.size(), 1u);
+  EXPECT_EQ(back.bones[0].parent, -1);
+  struct Case {
+    std::string from, to, field;
+  };
+  const std::vector<Case> cases = {
+      {"\"image_size\": 8", "\"image_size\": 1e300", "camera.image_size"},
+      {"\"image_size\": 8", "\"image_size\": 8.5", "camera.image_size"},
+      {"\"image_size\": 8", "\"image_size\": 4294967304", "camera.image_size"},
+      {"\"frame\": 3", "\"frame\": -1e300", "frame"},
+      {"\"parent\": -1", "\"parent\": 1e19", "bones[0].parent"},
+  };
+  const std::string good = ground_truth_to_json(gt);
+  for (const auto& c : cases) {
+    std::string text = good;
+    const size_t at = text.find(c.from);
+    ASSERT_NE(at, std::string::npos) << c.from << " not in\n" << text;
+    text.replace(at, c.from.size(), c.to);
+    write_text_atomic(path, text);
+    try {
+      (void)read_ground_truth(path);
+      ADD_FAILURE() << c.to << " was accepted";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find(path.string()), std::string::npos) << m;
+      EXPECT_NE(m.find("field '" + c.field + "' must be an integer"), std::string::npos) << m;
+    }
+  }
 }
 
 // One bad frame of each kind in one sequence, between good ones:
