@@ -413,6 +413,29 @@ Var concat(std::initializer_list<Var> parts, int axis) {
   return concat(std::span<const Var>(parts.begin(), parts.size()), axis);
 }
 
+namespace {
+// y's rows along `ax` are a's rows start + j * step (j < y's size there); slice and flip share
+// this and slice_backward, whose row map it is (step is -1 for flip).
+Var record_rows(const char* op, Var a, int ax, int64_t start, int64_t step, int64_t len) {
+  const Shape in = a.shape();
+  Shape out = in;
+  out.dims[ax] = static_cast<int32_t>(len);
+  Tape& t = *a.tape;
+  Var y = t.record(op, out, {a}, &slice_backward);
+  t.attrs<SliceAttrs>(y) = {ax, start, step};
+  const int64_t inner = prod(in, ax + 1, in.ndim), size = in.dims[ax];
+  const real* x = a.data();
+  real* v = y.data();
+  ThreadPool::global().parallel_for(0, prod(in, 0, ax) * len, chunk_grain(inner), [&](int64_t b, int64_t en) {
+    for (int64_t r = b; r < en; ++r) {
+      const int64_t o = r / len, j = r % len;
+      std::memcpy(v + r * inner, x + (o * size + start + j * step) * inner, sizeof(real) * static_cast<size_t>(inner));
+    }
+  });
+  return y;
+}
+}  // namespace
+
 Var slice(Var a, int axis, int64_t start, int64_t end, int64_t step) {
   PONY_CHECK(a.valid(), "slice: empty variable");
   const Shape in = a.shape();
@@ -424,21 +447,15 @@ Var slice(Var a, int axis, int64_t start, int64_t end, int64_t step) {
   auto norm = [size](int64_t v) { return std::clamp<int64_t>(v < 0 ? v + size : v, 0, size); };
   const int64_t s = norm(start), e = norm(end);
   const int64_t len = e > s ? (e - s + step - 1) / step : 0;
-  Shape out = in;
-  out.dims[ax] = static_cast<int32_t>(len);
-  Tape& t = *a.tape;
-  Var y = t.record("slice", out, {a}, &slice_backward);
-  t.attrs<SliceAttrs>(y) = {ax, s, step};
-  const int64_t inner = prod(in, ax + 1, in.ndim);
-  const real* x = a.data();
-  real* v = y.data();
-  ThreadPool::global().parallel_for(0, prod(in, 0, ax) * len, chunk_grain(inner), [&](int64_t b, int64_t en) {
-    for (int64_t r = b; r < en; ++r) {
-      const int64_t o = r / len, j = r % len;
-      std::memcpy(v + r * inner, x + (o * size + s + j * step) * inner, sizeof(real) * static_cast<size_t>(inner));
-    }
-  });
-  return y;
+  return record_rows("slice", a, ax, s, step, len);
+}
+
+Var flip(Var a, int axis) {
+  PONY_CHECK(a.valid(), "flip: empty variable");
+  const Shape in = a.shape();
+  PONY_CHECK(in.ndim >= 1 && axis >= -in.ndim && axis < in.ndim, "flip: axis ", axis, " out of range for ", in.str());
+  const int ax = axis < 0 ? axis + in.ndim : axis;
+  return record_rows("flip", a, ax, in.dims[ax] - 1, -1, in.dims[ax]);
 }
 
 Var index_select(Var a, int axis, Var idx) {

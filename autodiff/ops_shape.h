@@ -18,6 +18,8 @@ Var concat(std::span<const Var> parts, int axis);
 Var concat(std::initializer_list<Var> parts, int axis);
 // Elements [start, end) with step along axis; negative start/end count from the back.
 Var slice(Var a, int axis, int64_t start, int64_t end, int64_t step = 1);
+// flip(a, axis): a reversed along axis (torch.flip with one dim).
+Var flip(Var a, int axis);
 // index_select(a, axis, idx [n]) -> a's shape with dim axis = n (torch.index_select).
 Var index_select(Var a, int axis, Var idx);
 // gather(a, axis, idx): out[i][j][k] = a[i][idx[i][j][k]][k] for axis 1 (torch.gather);

@@ -1,5 +1,5 @@
 // shape_cases.cpp: gradient checks of ops_shape: reshape (with -1), permute, transpose, concat of
-// three parts along first/middle/last axes, slices with steps and negative bounds, index_select,
+// three parts along first/middle/last axes, slices with steps and negative bounds, flips, index_select,
 // gather and scatter_add with repeated indices (so accumulation is exercised), expand with added
 // leading dims, unsqueeze and squeeze. Index inputs are not differentiated.
 #include <cmath>
@@ -73,6 +73,9 @@ void register_shape_cases(GradcheckRegistry& r) {
   add_unary(r, "slice/ax1/-5:5:2", Shape{4, 6, 3}, [](Var x) { return slice(x, 1, -5, 5, 2); });
   add_unary(r, "slice/ax-1/0:100:3", Shape{2, 3, 7}, [](Var x) { return slice(x, -1, 0, 100, 3); });
   add_unary(r, "slice/ax2/-1:7", Shape{2, 3, 7}, [](Var x) { return slice(x, 2, -1, 7); });
+  add_unary(r, "flip/ax2", Shape{2, 3, 5, 2}, [](Var x) { return flip(x, 2); });
+  add_unary(r, "flip/ax-1", Shape{3, 4}, [](Var x) { return flip(x, -1); });
+  add_unary(r, "flip/ax0/len1", Shape{1, 3}, [](Var x) { return flip(x, 0); });
 
   add_indexed(r, "index_select/ax0", Shape{5, 3}, Shape{7}, 5, [](Var a, Var i) { return index_select(a, 0, i); });
   add_indexed(r, "index_select/ax1", Shape{2, 5, 3}, Shape{6}, 5, [](Var a, Var i) { return index_select(a, 1, i); });

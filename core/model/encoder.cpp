@@ -106,8 +106,8 @@ EncoderOutput Encoder::forward(const ParamVars& pv, const FrameBatch& b) const {
     out.feat_key = feat_key_.forward(pv, patch_key);
     out.pose_raw = pose_.forward(pv, patch_key);
     if (mirror_pose_) {
-      Var mirrored = permute(slice(t.constant(mirror_width(b.tokens)), 3, C, 2 * C), {0, 3, 1, 2});
-      out.pose_raw = mul(add(out.pose_raw, mirror_pose_raw(pose_.forward(pv, mirrored))), real(0.5));
+      // [N,C,G,G]: axis 3 is image x. A tape op, so the step allocates nothing once warm.
+      out.pose_raw = mul(add(out.pose_raw, mirror_pose_raw(pose_.forward(pv, flip(patch_key, 3)))), real(0.5));
     }
     return out;
   }
@@ -121,21 +121,21 @@ EncoderOutput Encoder::forward(const ParamVars& pv, const FrameBatch& b) const {
   PONY_CHECK(b.feat.numel() > 0 && fs.ndim == 4 && fs[0] == N && fs[1] == S && fs[2] == S && fs[3] == 16,
              "encoder (conv): FrameBatch.feat ", fs.str(), ", expected [", N, ",", S, ",", S,
              ",16] (the conv encoder reads the feat16 maps)");
-  Var h = stem(pv, b.rgb, b.feat);
+  Var rgb = t.constant(b.rgb), feat = t.constant(b.feat);
+  Var h = stem(pv, rgb, feat);
   out.tokens = permute(h, {0, 2, 3, 1});
   out.feat_out = feat_out_.forward(pv, h);
   out.feat_key = feat_key_.forward(pv, h);
   out.pose_raw = pose_.forward(pv, h);
   if (mirror_pose_) {
-    Var mirrored = pose_.forward(pv, stem(pv, mirror_width(b.rgb), mirror_width(b.feat)));
+    Var mirrored = pose_.forward(pv, stem(pv, flip(rgb, 2), flip(feat, 2)));  // [N,S,S,c]: axis 2 is x
     out.pose_raw = mul(add(out.pose_raw, mirror_pose_raw(mirrored)), real(0.5));
   }
   return out;
 }
 
-Var Encoder::stem(const ParamVars& pv, const Tensor& rgb, const Tensor& feat) const {
-  Tape& t = pv.tape();
-  Var h = permute(concat({t.constant(rgb) * real(2) - real(1), t.constant(feat)}, 3), {0, 3, 1, 2});
+Var Encoder::stem(const ParamVars& pv, Var rgb, Var feat) const {
+  Var h = permute(concat({rgb * real(2) - real(1), feat}, 3), {0, 3, 1, 2});
   for (size_t l = 0; l < stem_conv_.size(); ++l)
     h = leaky_relu(stem_norm_[l].forward(pv, stem_conv_[l].forward(pv, h)), real(0.2));
   return h;

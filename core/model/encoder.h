@@ -65,7 +65,7 @@ class Encoder {
   bool mirror_pose() const { return mirror_pose_; }
 
  private:
-  Var stem(const ParamVars& pv, const Tensor& rgb, const Tensor& feat) const;  // -> [N,C,G,G]
+  Var stem(const ParamVars& pv, Var rgb, Var feat) const;  // [N,S,S,3], [N,S,S,16] -> [N,C,G,G]
 
   config::EncoderConfig config_;
   std::string kind_;
