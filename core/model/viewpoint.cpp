@@ -15,6 +15,20 @@ constexpr int kHypotheses = 4;
 constexpr int kRawSize = 19;
 // Orthant signs on (x, z) of the four hypotheses; y is zeroed (yaw only).
 constexpr real kSigns[kHypotheses][3] = {{1, 0, 1}, {-1, 0, 1}, {-1, 0, -1}, {1, 0, -1}};
+// The hypothesis whose orthant is k's with x negated (the image mirror), or -1 if none.
+constexpr int mirrored_hypothesis(int k) {
+  for (int j = 0; j < kHypotheses; ++j)
+    if (kSigns[j][0] == -kSigns[k][0] && kSigns[j][1] == kSigns[k][1] && kSigns[j][2] == kSigns[k][2]) return j;
+  return -1;
+}
+// mirror_pose_raw relies on the orthants coming in mirrored pairs.
+constexpr bool orthants_pair_under_the_mirror() {
+  for (int k = 0; k < kHypotheses; ++k)
+    if (mirrored_hypothesis(k) < 0 || mirrored_hypothesis(k) == k || mirrored_hypothesis(mirrored_hypothesis(k)) != k)
+      return false;
+  return true;
+}
+static_assert(orthants_pair_under_the_mirror());
 }  // namespace
 
 Tensor hypothesis_probabilities(const Tensor& logits, int64_t iter, const ViewpointOptions& o) {
@@ -122,8 +136,12 @@ Viewpoint predict_viewpoint(Var raw, int64_t iter, const ViewpointOptions& o, co
 Var mirror_pose_raw(Var raw) {
   const Shape& s = raw.shape();
   PONY_CHECK(s.ndim == 2 && s[1] == kRawSize, "mirror_pose_raw: raw pose must be [N,19], got ", s.str());
-  auto block = [&](int k) { return slice(raw, 1, 4 * k, 4 * k + 4); };
-  return concat({block(1), block(0), block(3), block(2), mul(slice(raw, 1, 16, 17), real(-1)), slice(raw, 1, 17, 19)},
+  // Hypothesis k's block [logit, forward magnitudes] of the mirrored pose is the mirrored one's.
+  auto block = [&](int k) {
+    const int j = mirrored_hypothesis(k);
+    return slice(raw, 1, 4 * j, 4 * j + 4);
+  };
+  return concat({block(0), block(1), block(2), block(3), mul(slice(raw, 1, 16, 17), real(-1)), slice(raw, 1, 17, 19)},
                 1);
 }
 
