@@ -2,6 +2,7 @@
 // the reader, the writer and the unknown-key check can never disagree), and the presets.
 #include "core/config/run_config.h"
 
+#include <array>
 #include <cstdint>
 #include <fstream>
 #include <limits>
@@ -98,23 +99,7 @@ class Reader {
     used_.insert(name);
     auto it = object_.find(name);
     if (it == object_.end()) return;
-    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
-      field = require_json_integer<T>(*it, origin_ + ": field '" + full(name) + "'");
-      return;
-    }
-    try {
-      T value = it->template get<T>();
-      field = value;
-    } catch (const json::exception&) {
-      throw Error(origin_ + ": field '" + full(name) + "' has the wrong type (" + it->dump() + ")");
-    }
-  }
-  void operator()(const char* name, double& field) {  // integers are fine where reals are expected
-    used_.insert(name);
-    auto it = object_.find(name);
-    if (it == object_.end()) return;
-    PONY_CHECK(it->is_number(), origin_, ": field '", full(name), "' must be a number, got ", it->dump());
-    field = it->template get<double>();
+    read(*it, full(name), field);
   }
   template <class T> void object(const char* name, T& field) {
     used_.insert(name);
@@ -131,6 +116,32 @@ class Reader {
   }
 
  private:
+  template <class T> struct IsArray : std::false_type {};
+  template <class T, size_t N> struct IsArray<std::array<T, N>> : std::true_type {};
+
+  // One value at `where` (the full path, with [i] inside arrays).
+  template <class T> void read(const json& v, const std::string& where, T& field) const {
+    if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+      // Never nlohmann's get<int>(): it truncates 1.5, wraps 2^32 + 1, and 1e23 is undefined.
+      field = require_json_integer<T>(v, origin_ + ": field '" + where + "'");
+    } else if constexpr (std::is_floating_point_v<T>) {  // integers are fine where reals are expected
+      PONY_CHECK(v.is_number(), origin_, ": field '", where, "' must be a number, got ", v.dump());
+      field = v.template get<T>();
+    } else if constexpr (IsArray<T>::value) {
+      PONY_CHECK(v.is_array() && v.size() == field.size(), origin_, ": field '", where, "' must be an array of ",
+                 field.size(), " values, got ", v.dump());
+      T value = field;  // all or nothing
+      for (size_t i = 0; i < value.size(); ++i) read(v[i], where + "[" + std::to_string(i) + "]", value[i]);
+      field = value;
+    } else {
+      try {
+        T value = v.template get<T>();
+        field = value;
+      } catch (const json::exception&) {
+        throw Error(origin_ + ": field '" + where + "' has the wrong type (" + v.dump() + ")");
+      }
+    }
+  }
   std::string full(const std::string& name) const { return path_.empty() ? name : path_ + "." + name; }
   const json& object_;
   std::string path_, origin_;

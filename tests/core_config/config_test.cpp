@@ -2,6 +2,7 @@
 // unknown keys and wrong types are errors naming the full field path, and to_json round-trips.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -104,6 +105,16 @@ TEST(RunConfig, WrongTypesAndBadValuesNameTheField) {
     const auto e = error_of(std::string(R"({"sdf": {"grid_res": )") + v + "}}");
     EXPECT_NE(e.find("'sdf.grid_res' must be an integer in ["), std::string::npos) << v << ": " << e;
   }
+  // ... also inside arrays (the fuzzer's 1e23 in skeleton.legs_to_body), and arrays have their size.
+  const auto in_array = error_of(R"({"skeleton": {"legs_to_body": [2, 7, 1e23, 2]}})");
+  EXPECT_NE(in_array.find("'skeleton.legs_to_body[2]' must be an integer in ["), std::string::npos) << in_array;
+  const auto short_array = error_of(R"({"skeleton": {"legs_to_body": [2, 7, 7]}})");
+  EXPECT_NE(short_array.find("'skeleton.legs_to_body' must be an array of 4 values"), std::string::npos)
+      << short_array;
+  const auto real_in_array = error_of(R"({"pose": {"translation_limit": [0.1, true, 0.3]}})");
+  EXPECT_NE(real_in_array.find("'pose.translation_limit[1]' must be a number"), std::string::npos) << real_in_array;
+  const auto c = pc::apply_json(pc::RunConfig{}, R"({"skeleton": {"legs_to_body": [1, 2, 3, 4]}})", "user.json");
+  EXPECT_EQ(c.skeleton.legs_to_body, (std::array<int, 4>{1, 2, 3, 4}));
 }
 
 TEST(JsonInteger, AcceptsOnlyIntegersInTheRangeOfTheType) {
