@@ -1,7 +1,6 @@
 // encoder.cpp: the conv / DINO-token image encoder; see encoder.h.
 #include "core/model/encoder.h"
 
-#include <algorithm>
 #include <string>
 
 #include "autodiff/ops.h"
@@ -18,17 +17,6 @@ int log2_exact(int64_t x) {
 // GroupNorm groups: 4 channels per group as Encoder32, else one group.
 int groups_for(int64_t channels) { return channels % 4 == 0 ? int(channels / 4) : 1; }
 }  // namespace
-
-Tensor mirror_width(const Tensor& x) {
-  const Shape& s = x.shape();
-  PONY_CHECK(s.ndim >= 3, "mirror_width: needs [N,H,W,...], got ", s.str());
-  Tensor out(s);
-  const int64_t rows = s[0] * s[1], W = s[2], C = rows * W > 0 ? x.numel() / (rows * W) : 0;
-  for (int64_t r = 0; r < rows; ++r)
-    for (int64_t w = 0; w < W; ++w)
-      std::copy_n(x.data() + (r * W + (W - 1 - w)) * C, C, out.data() + (r * W + w) * C);
-  return out;
-}
 
 std::string resolve_encoder_kind(const std::string& kind, bool dino_tokens) {
   if (kind == "auto") return dino_tokens ? "dino" : "conv";

@@ -32,9 +32,6 @@
 
 PONY_NS_BEGIN
 
-// x [N,H,W,...] mirrored along W (image x), as data: frames, masks, feature and token maps.
-Tensor mirror_width(const Tensor& x);
-
 // "dino" or "conv" for a configured kind; dino_tokens says whether the data carries ViT tokens.
 // Throws for an unknown kind.
 std::string resolve_encoder_kind(const std::string& kind, bool dino_tokens);

@@ -14,8 +14,10 @@
 #include "core/model/viewpoint.h"
 #include "nn/conv.h"
 #include "render/test_meshes.h"
+#include "tests/common/mirror_width.h"
 
 using namespace pony;
+using pony::test::mirror_width;
 
 namespace {
 

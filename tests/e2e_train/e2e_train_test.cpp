@@ -17,9 +17,11 @@
 #include "core/train/phase_driver.h"
 #include "core/train/ponymation_step.h"
 #include "core/train/stack_clips.h"
+#include "tests/common/mirror_width.h"
 
 namespace fs = std::filesystem;
 using namespace pony;
+using pony::test::mirror_width;
 
 namespace {
 
