@@ -94,7 +94,8 @@ AzimuthResult azimuth_error(const std::vector<FramePrediction>& predictions, con
                frame_key(predictions[i].sequence, predictions[i].frame), " has a non-finite azimuth_deg");
     const double gt = ground_truth_azimuth_deg(truths[i].gt, axes[truths[i].sequence]);
     r.truth_deg.push_back(gt);
-    sum += azimuth_difference_deg(predictions[i].azimuth_deg, gt);
+    r.error_per_frame.push_back(azimuth_difference_deg(predictions[i].azimuth_deg, gt));
+    sum += r.error_per_frame.back();
   }
   r.frames = int(truths.size());
   r.error_deg = sum / r.frames;

@@ -43,7 +43,8 @@ double ground_truth_azimuth_deg(const data::GroundTruth& gt, const BodyAxes& axe
 
 struct AzimuthResult {
   double error_deg = 0;
-  std::vector<double> truth_deg;  // per frame, the truths' order
+  std::vector<double> truth_deg;        // per frame, the truths' order
+  std::vector<double> error_per_frame;  // |predicted - truth| wrapped to [0, 180], same order
   int frames = 0;
 };
 

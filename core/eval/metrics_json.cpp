@@ -2,6 +2,7 @@
 #include "core/eval/metrics_json.h"
 
 #include <cmath>
+#include <map>
 
 #include <nlohmann/json.hpp>
 
@@ -16,6 +17,7 @@ EvalReport evaluate(const std::vector<FramePrediction>& train_predictions, const
   r.split = split;
   const std::vector<FramePrediction> test = align_predictions(predictions, truths);
   r.frames = int(truths.size());
+  for (const FrameTruth& t : truths) r.sequences.push_back(t.sequence);
   r.mask = mean_mask_iou(test, truths, options.mask);
   r.pck = keypoint_transfer_pck(test, truths, options.pck);
   r.azimuth = azimuth_error(test, truths);
@@ -27,6 +29,29 @@ EvalReport evaluate(const std::vector<FramePrediction>& train_predictions, const
   }
   return r;
 }
+
+namespace {
+// {sequence: {"frames", "mask_iou", "azimuth_error_deg"}}, means over the sequence's frames.
+nlohmann::json per_sequence_json(const EvalReport& r) {
+  struct Sums {
+    int frames = 0;
+    double iou = 0, azimuth = 0;
+  };
+  std::map<std::string, Sums> sums;
+  for (size_t i = 0; i < r.sequences.size(); ++i) {
+    Sums& s = sums[r.sequences[i]];
+    ++s.frames;
+    if (r.mask) s.iou += r.mask->per_frame.at(i);
+    if (r.azimuth) s.azimuth += r.azimuth->error_per_frame.at(i);
+  }
+  nlohmann::json out = nlohmann::json::object();
+  for (const auto& [sequence, s] : sums)
+    out[sequence] = {{"frames", s.frames},
+                     {"mask_iou", r.mask ? nlohmann::json(s.iou / s.frames) : nlohmann::json(nullptr)},
+                     {"azimuth_error_deg", r.azimuth ? nlohmann::json(s.azimuth / s.frames) : nlohmann::json(nullptr)}};
+  return out;
+}
+}  // namespace
 
 std::string metrics_to_json(const EvalReport& r) {
   using nlohmann::json;
@@ -55,6 +80,7 @@ std::string metrics_to_json(const EvalReport& r) {
   for (int k = 0; k < data::kNumKeypoints; ++k)
     per[data::kKeypointNames[size_t(k)]] = value(r.pck.has_value(), r.pck ? r.pck->per_keypoint[size_t(k)] : 0);
   j["pck_per_keypoint"] = per;
+  j["per_sequence"] = per_sequence_json(r);
   j["definitions"] = {
       {"mask_iou", "mean over frames of IoU(rendered > 229, ground-truth mask > 229)"},
       {"pck", "keypoint transfer, nearest visible source vertex (Embree) projected in the target; error / max side of "

@@ -4,7 +4,9 @@
 // "counts": {"frames", "train_frames", "mask_frames_rendered", "pck_pairs", "pck_keypoint_pairs",
 // "pck_keypoint_types", "velocity_steps", "velocity_skipped", "velocity_min_displacement",
 // "kp3d_frames", "azimuth_frames"},
-// "pck_per_keypoint": {name: fraction or null}, "definitions": {metric: one line}}.
+// "pck_per_keypoint": {name: fraction or null},
+// "per_sequence": {sequence: {"frames", "mask_iou", "azimuth_error_deg"}} (means over its frames,
+// to tell a few failed clips from a uniform shortfall), "definitions": {metric: one line}}.
 // Velocity and 3D errors need training-split predictions for their map; without them they are
 // null. A split with no moving consecutive frames makes velocity_error throw (no silent zero).
 #pragma once
@@ -36,6 +38,7 @@ struct EvalReport {
   std::optional<Kp3dResult> kp3d;
   std::optional<AzimuthResult> azimuth;
   int frames = 0, train_frames = 0;
+  std::vector<std::string> sequences;  // per evaluated frame, the truths' order (per_sequence)
 };
 
 // All metrics; predictions are aligned to the truths here (align_predictions), so any order

@@ -271,6 +271,21 @@ TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
   EXPECT_EQ(j["counts"]["pck_pairs"], 10000);
   EXPECT_EQ(j["counts"]["velocity_steps"], report.velocity->steps);
   EXPECT_EQ(j["pck_per_keypoint"].size(), 17u);
+  // per_sequence: every frame counted once, and the frame-weighted means give the overall ones.
+  int per_sequence_frames = 0;
+  double iou_sum = 0, azimuth_sum = 0;
+  for (const auto& [sequence, s] : j["per_sequence"].items()) {
+    const int n = s["frames"].get<int>();
+    EXPECT_EQ(n, std::count_if(test_->begin(), test_->end(), [&](const FrameTruth& t) { return t.sequence == sequence; }))
+        << sequence;
+    per_sequence_frames += n;
+    iou_sum += n * s["mask_iou"].get<double>();
+    azimuth_sum += n * s["azimuth_error_deg"].get<double>();
+  }
+  EXPECT_GT(j["per_sequence"].size(), 1u);
+  EXPECT_EQ(per_sequence_frames, 16);
+  EXPECT_NEAR(iou_sum / 16, report.mask->mean, 1e-12);
+  EXPECT_NEAR(azimuth_sum / 16, report.azimuth->error_deg, 1e-9);
   for (const auto& e : fs::directory_iterator(dir_->path()))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
   // Without training predictions the fitted metrics are null, the others still there.
