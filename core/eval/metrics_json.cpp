@@ -31,11 +31,12 @@ EvalReport evaluate(const std::vector<FramePrediction>& train_predictions, const
 }
 
 namespace {
-// {sequence: {"frames", "mask_iou", "azimuth_error_deg"}}, means over the sequence's frames.
+// {sequence: {"frames", "mask_iou", "azimuth_error_deg", "velocity_steps", "velocity_error"}}: means over
+// the sequence's frames (velocity: over its used steps; null without any).
 nlohmann::json per_sequence_json(const EvalReport& r) {
   struct Sums {
-    int frames = 0;
-    double iou = 0, azimuth = 0;
+    int frames = 0, steps = 0;
+    double iou = 0, azimuth = 0, velocity = 0;
   };
   std::map<std::string, Sums> sums;
   for (size_t i = 0; i < r.sequences.size(); ++i) {
@@ -44,11 +45,19 @@ nlohmann::json per_sequence_json(const EvalReport& r) {
     if (r.mask) s.iou += r.mask->per_frame.at(i);
     if (r.azimuth) s.azimuth += r.azimuth->error_per_frame.at(i);
   }
+  if (r.velocity)
+    for (size_t k = 0; k < r.velocity->step_errors.size(); ++k) {
+      Sums& s = sums[r.sequences.at(size_t(r.velocity->step_frames[k]))];
+      ++s.steps;
+      s.velocity += r.velocity->step_errors[k];
+    }
   nlohmann::json out = nlohmann::json::object();
   for (const auto& [sequence, s] : sums)
     out[sequence] = {{"frames", s.frames},
                      {"mask_iou", r.mask ? nlohmann::json(s.iou / s.frames) : nlohmann::json(nullptr)},
-                     {"azimuth_error_deg", r.azimuth ? nlohmann::json(s.azimuth / s.frames) : nlohmann::json(nullptr)}};
+                     {"azimuth_error_deg", r.azimuth ? nlohmann::json(s.azimuth / s.frames) : nlohmann::json(nullptr)},
+                     {"velocity_steps", s.steps},
+                     {"velocity_error", s.steps > 0 ? nlohmann::json(s.velocity / s.steps) : nlohmann::json(nullptr)}};
   return out;
 }
 }  // namespace

@@ -5,8 +5,9 @@
 // "pck_keypoint_types", "velocity_steps", "velocity_skipped", "velocity_min_displacement",
 // "kp3d_frames", "azimuth_frames"},
 // "pck_per_keypoint": {name: fraction or null},
-// "per_sequence": {sequence: {"frames", "mask_iou", "azimuth_error_deg"}} (means over its frames,
-// to tell a few failed clips from a uniform shortfall), "definitions": {metric: one line}}.
+// "per_sequence": {sequence: {"frames", "mask_iou", "azimuth_error_deg", "velocity_steps",
+// "velocity_error"}} (means over its frames or used steps, to tell a few failed clips from a
+// uniform shortfall), "definitions": {metric: one line}}.
 // Velocity and 3D errors need training-split predictions for their map; without them they are
 // null. A split with no moving consecutive frames makes velocity_error throw (no silent zero).
 #pragma once

@@ -118,7 +118,9 @@ VelocityResult velocity_error(const std::vector<FramePrediction>& train_predicti
       if (norm / std::sqrt(double(d.rows())) < options.min_displacement * truths[i].gt.image_size) {
         ++r.skipped;
       } else {
-        sum += (d_hat - d).norm() / norm;
+        r.step_errors.push_back((d_hat - d).norm() / norm);
+        r.step_frames.push_back(int(i));
+        sum += r.step_errors.back();
         ++r.steps;
       }
     }

@@ -39,6 +39,9 @@ struct VelocityResult {
   int frames = 0;         // evaluated frames
   int train_frames = 0;   // frames the map was fitted on
   double min_displacement = 0;  // the threshold used (fraction of the image size)
+  // Per used step: its error and the index (in the truths' order) of its second frame.
+  std::vector<double> step_errors;
+  std::vector<int> step_frames;
   KeypointRegressor map;
 };
 

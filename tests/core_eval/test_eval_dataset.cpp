@@ -273,8 +273,12 @@ TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
   EXPECT_EQ(j["pck_per_keypoint"].size(), 17u);
   // per_sequence: every frame counted once, and the frame-weighted means give the overall ones.
   int per_sequence_frames = 0;
-  double iou_sum = 0, azimuth_sum = 0;
+  int velocity_steps = 0;
+  double iou_sum = 0, azimuth_sum = 0, velocity_sum = 0;
   for (const auto& [sequence, s] : j["per_sequence"].items()) {
+    const int steps = s["velocity_steps"].get<int>();
+    velocity_steps += steps;
+    if (steps > 0) velocity_sum += steps * s["velocity_error"].get<double>();
     const int n = s["frames"].get<int>();
     EXPECT_EQ(n, std::count_if(test_->begin(), test_->end(), [&](const FrameTruth& t) { return t.sequence == sequence; }))
         << sequence;
@@ -286,6 +290,8 @@ TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
   EXPECT_EQ(per_sequence_frames, 16);
   EXPECT_NEAR(iou_sum / 16, report.mask->mean, 1e-12);
   EXPECT_NEAR(azimuth_sum / 16, report.azimuth->error_deg, 1e-9);
+  EXPECT_EQ(velocity_steps, report.velocity->steps);
+  EXPECT_NEAR(velocity_sum / velocity_steps, report.velocity->error, 1e-12);
   for (const auto& e : fs::directory_iterator(dir_->path()))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
   // Without training predictions the fitted metrics are null, the others still there.
