@@ -4,15 +4,23 @@ render/test_meshes.cpp (100 x 50 grid, 10,000 faces), 10 views at 256x256 on a r
 (vertical FOV 25 degrees), diffuse BSDF under a constant and a directional light, 1 sample per
 pixel, loss = mean((image - 0.5)^2) per view, gradient to the vertex positions.
 
-Two integrators are timed: `prb` (interior gradients only, the cheapest differentiable path) and,
-when available, `direct_projective` (adds visibility/silhouette gradients, the counterpart of our
-soft silhouette). Prints one JSON object per line like torch_bench.py:
-{"name", "value", "unit", "peer", "median_ms", "min_ms", "reps"}; value is ms per view.
+The integrator is `prb` (interior gradients only, the cheapest differentiable path). Others can be
+listed with --integrators, e.g. `direct_projective`, which adds visibility/silhouette gradients
+(the counterpart of our soft silhouette) but did not finish one warm-up and three steps in 300 s
+on our 2-core machine, so it is not timed by default. Prints one JSON object per line like
+torch_bench.py: {"name", "value", "unit", "peer", "median_ms", "min_ms", "reps"}; value is ms per
+view. The first integrator's line is named raster_fwd_bwd_256 (the figure `pony bench` sets
+beside ours); further integrators' lines are named raster_fwd_bwd_256_<integrator>.
+
+It takes the options `pony bench --peer-script` passes to every peer script: --only (it prints
+nothing unless raster_fwd_bwd_256 is listed), --threads, --min-time, --min-reps and --repeat
+(0: time-based, at least --min-time seconds and --min-reps steps).
 
 Needs Mitsuba 3 from PyPI (pip install mitsuba drjit) and Debian's libllvm19; DRJIT_LIBLLVM_PATH
 is set to it when not already set.
-Usage: python mitsuba_raster.py [--threads 2] [--views 10] [--size 256] [--repeat 5]
-                                [--integrators prb,direct_projective]
+Usage: python mitsuba_raster.py [--threads 2] [--views 10] [--size 256] [--repeat 0]
+                                [--min-time 0.5] [--min-reps 5] [--integrators prb]
+  or:  pony bench raster_fwd_bwd_256 --peer-python VENV/bin/python --peer-script bench/peers/mitsuba_raster.py
 """
 import argparse
 import glob
@@ -58,9 +66,14 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--views", type=int, default=10)
     ap.add_argument("--size", type=int, default=256)
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--integrators", default="prb,direct_projective")
+    ap.add_argument("--repeat", type=int, default=0)
+    ap.add_argument("--min-time", type=float, default=0.5)
+    ap.add_argument("--min-reps", type=int, default=5)
+    ap.add_argument("--only", default="raster_fwd_bwd_256")
+    ap.add_argument("--integrators", default="prb")
     args = ap.parse_args()
+    if "raster_fwd_bwd_256" not in args.only.split(","):
+        return 0
     if "DRJIT_LIBLLVM_PATH" not in os.environ:
         cands = sorted(glob.glob("/usr/lib/llvm-19/lib/libLLVM*.so*") + glob.glob("/usr/lib/x86_64-linux-gnu/libLLVM-19.so*"))
         if cands:
@@ -89,8 +102,8 @@ def main():
                      "pixel_format": "rgb"},
             "sampler": {"type": "independent", "sample_count": 1},
         }
-    results = []
-    for integrator in args.integrators.split(","):
+    for k, integrator in enumerate(args.integrators.split(",")):
+        name = "raster_fwd_bwd_256" if k == 0 else "raster_fwd_bwd_256_" + integrator
         try:
             scene = mi.load_dict({
                 "type": "scene",
@@ -101,7 +114,7 @@ def main():
                 **sensors,
             })
         except Exception as e:
-            print(json.dumps({"name": "raster_fwd_bwd_256", "peer": "mitsuba3_" + integrator, "error": str(e)}))
+            print(json.dumps({"name": name, "peer": "mitsuba3_" + integrator, "error": str(e)}))
             continue
         params = mi.traverse(scene)
         key = "mesh.vertex_positions"
@@ -119,17 +132,18 @@ def main():
 
         step()  # warm-up: JIT compilation (cached by Dr.Jit afterwards)
         times = []
-        for _ in range(args.repeat):
+        start = time.perf_counter()
+        while (len(times) < args.repeat if args.repeat > 0 else
+               len(times) < args.min_reps or time.perf_counter() - start < args.min_time):
             t0 = time.perf_counter()
             step()
             times.append(1000 * (time.perf_counter() - t0))
         med = statistics.median(times)
-        rec = {"name": "raster_fwd_bwd_256", "value": med / args.views, "unit": "ms/view",
-               "peer": "mitsuba3_" + integrator, "median_ms": med, "min_ms": min(times), "reps": len(times),
+        rec = {"name": name, "value": med / args.views, "unit": "ms/view",
+               "peer": "mitsuba %s %s %d threads" % (mi.__version__, integrator, args.threads), "median_ms": med, "min_ms": min(times), "reps": len(times),
                "views": args.views, "size": args.size, "faces": len(faces), "threads": args.threads}
         print(json.dumps(rec))
         sys.stdout.flush()
-        results.append(rec)
     return 0
 
 
