@@ -103,6 +103,17 @@ Var Tape::record(const char* op, const Shape& shape, std::span<const Var> inputs
   return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
 }
 
+real* Tape::grad_for_overwrite(int32_t id, bool& fresh) {
+  Node& n = nodes_[static_cast<size_t>(id)];
+  fresh = false;
+  if (!n.requires_grad) return nullptr;
+  if (!n.grad) {
+    n.grad = alloc(n.numel());
+    fresh = true;
+  }
+  return n.grad;
+}
+
 real* Tape::grad_of(int32_t id) {
   Node& n = nodes_[static_cast<size_t>(id)];
   if (!n.requires_grad) return nullptr;

@@ -112,6 +112,12 @@ class Tape {
   // The gradient buffer of node `id`, zero-initialised on first use; nullptr when `id` needs none.
   real* grad_of(int32_t id);
   real* input_grad(const Node& n, int k) { return grad_of(input_id(n, k)); }
+  // For a backward that can write every element of a gradient instead of adding to it (a GEMM
+  // with beta 0): on the first use of the buffer `fresh` is set and the buffer is NOT zeroed, so
+  // the caller must overwrite all of it; otherwise (other consumers already added to it) the
+  // caller adds, as with grad_of. Saves the zero fill and the reads of zeros on large
+  // activations' gradients.
+  real* grad_for_overwrite(int32_t id, bool& fresh);
 
   // Reverse sweep from `out` with seed gradient 1 (out must have one element) or `seed`.
   void backward(Var out);

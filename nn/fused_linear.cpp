@@ -154,7 +154,13 @@ void dispatch(Activation a, F&& f) {
 void linear_act_backward(Tape& t, const Node& n) {
   const FusedLinearAttrs at = Tape::attrs<FusedLinearAttrs>(n);
   const int64_t R = at.R, I = at.I, O = at.O;
-  real* gx = t.input_grad(n, 0);
+  // dx is written by one product over all of it, so a first writer skips the zero fill (beta 0);
+  // unless x is also w or b, whose products would then add into an unfilled buffer.
+  const int32_t ix = t.input_id(n, 0);
+  const bool x_distinct = ix != t.input_id(n, 1) && !(at.has_b && ix == t.input_id(n, 2));
+  bool gx_fresh = false;
+  real* gx = x_distinct ? t.grad_for_overwrite(ix, gx_fresh) : t.grad_of(ix);
+  const real beta_x = gx_fresh ? real(0) : real(1);
   real* gw = t.input_grad(n, 1);
   real* gb = at.has_b ? t.input_grad(n, 2) : nullptr;
   if (!gx && !gw && !gb) return;
@@ -169,7 +175,7 @@ void linear_act_backward(Tape& t, const Node& n) {
   const double flops = 2.0 * double(R) * double(I) * double(O);
   if (!is_short(R, O)) {  // tall: rows in parallel for dz, then the library's splits
     for_rows(R, O, [&](int64_t r0, int64_t r1) { fill_dz(r0, r1, 0, O); });
-    if (gx) gemm(false, false, R, I, O, real(1), dz, O, W, I, real(1), gx, I);
+    if (gx) gemm(false, false, R, I, O, real(1), dz, O, W, I, beta_x, gx, I);
     if (gw) gemm(true, false, O, I, R, real(1), dz, O, X, I, real(1), gw, I);
     if (gb) add_column_sums(dz, R, O, gb);
     return;
@@ -199,7 +205,7 @@ void linear_act_backward(Tape& t, const Node& n) {
     }
     int64_t i0, i1;
     unit_range(I, ui, u - uo, i0, i1);
-    if (i0 < i1) gemm_serial(false, false, R, i1 - i0, O, real(1), dz, O, W + i0, I, real(1), gx + i0, I);
+    if (i0 < i1) gemm_serial(false, false, R, i1 - i0, O, real(1), dz, O, W + i0, I, beta_x, gx + i0, I);
   });
 }
 

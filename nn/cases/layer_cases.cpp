@@ -120,6 +120,21 @@ void linear_act_cases(GradcheckRegistry& r) {
     add_guarded(r, n, randn_inputs({Shape{6, 5}, Shape{3, 5}}), {},
                 [a](Tape&, std::span<const Var> in) { return linear_act(in[0], in[1], Var{}, a); });
   }
+  // x with several consumers: the first linear_act in the backward sweep writes dx without a zero
+  // fill (Tape::grad_for_overwrite), the second and x*x add to it. Tall (6 rows > 4 outputs) and
+  // short (2 rows < 8 outputs) products take different paths; x as its own weight must add.
+  for (const auto& [tag, rows, outs] : {std::tuple{"tall", 6, 4}, std::tuple{"short", 2, 8}}) {
+    add_guarded(r, std::string("nn/linear_act/shared_input/") + tag,
+                randn_inputs({Shape{rows, 5}, Shape{outs, 5}, Shape{outs}}), {},
+                [](Tape&, std::span<const Var> in) {
+                  const Var sq = sum(mul(in[0], in[0]));
+                  const Var y1 = linear_act(in[0], in[1], in[2], Activation::kRelu);
+                  const Var y2 = linear_act(in[0], in[1], Var{}, Activation::kGelu);
+                  return add(add(y1, y2), sq);
+                });
+  }
+  add_guarded(r, "nn/linear_act/x_is_weight", randn_inputs({Shape{4, 4}, Shape{4}}), {},
+              [](Tape&, std::span<const Var> in) { return linear_act(in[0], in[0], in[1], Activation::kTanh); });
   // Only the weight checked (x a constant), and a one-row input.
   add_guarded(r, "nn/linear_act/relu/weight_only", randn_inputs({Shape{1, 7}, Shape{5, 7}, Shape{5}}),
               {false, true, true},

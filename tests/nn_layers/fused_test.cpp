@@ -125,6 +125,40 @@ TEST(Fused, LinearActMatchesLinearThenActivation) {
   }
 }
 
+// The first linear_act in the backward sweep writes dx without a zero fill; the others must add
+// to it. One tape, dirtied by a first pass so the recycled arena holds non-zero garbage, then x
+// feeds two fused linears and x*x, in the tall (GEMM row split) and the short (column unit) path.
+TEST(Fused, LinearActSharedInputAddsEveryConsumer) {
+  Rng rng(5);
+  for (const auto& [rows, outs] : {std::pair{600, 48}, std::pair{40, 512}}) {
+    const auto in = randn(rng, {Shape{rows, 64}, Shape{outs, 64}, Shape{outs}});
+    auto f = [&](bool fused, Tape& t, std::span<const Var> v) {
+      const Var sq = mul(v[0], v[0]);
+      const Var y1 = fused ? linear_act(v[0], v[1], v[2], Activation::kRelu) : relu(linear(v[0], v[1], v[2]));
+      const Var y2 = fused ? linear_act(v[0], v[1], Var{}, Activation::kGelu) : gelu(linear(v[0], v[1]));
+      return add(add(y1, y2), sum(sq));
+    };
+    std::vector<Tensor> junk = in;
+    for (Tensor& x : junk)
+      for (int64_t i = 0; i < x.numel(); ++i) x[i] *= real(1e3);
+    Tape t;
+    Outcome got;
+    for (int pass = 0; pass < 2; ++pass) {
+      t.clear();
+      std::vector<Var> vs;
+      for (const Tensor& x : pass == 0 ? junk : in) vs.push_back(t.input(x));
+      const Var y = f(true, t, vs);
+      Rng seed_rng(99);
+      const Tensor seed = Tensor::randn(y.shape(), seed_rng);
+      t.backward(y, seed.data());
+      got = Outcome{y.value(), {}};
+      for (const Var& v : vs) got.grads.push_back(v.grad_tensor());
+    }
+    const Outcome ref = run(in, [&](Tape& tt, std::span<const Var> v) { return f(false, tt, v); });
+    expect_same(got, ref, "shared input, " + std::to_string(rows) + " rows");
+  }
+}
+
 // softmax(Q K^T * scale + mask) V from plain ops; q [B, Lq, E] or [Lq, B, E].
 Var reference_attention(Tape& t, Var q, Var k, Var v, int64_t H, bool batch_first, const Tensor* kpm, bool causal) {
   if (!batch_first) q = permute(q, {1, 0, 2}), k = permute(k, {1, 0, 2}), v = permute(v, {1, 0, 2});
