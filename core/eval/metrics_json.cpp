@@ -31,12 +31,13 @@ EvalReport evaluate(const std::vector<FramePrediction>& train_predictions, const
 }
 
 namespace {
-// {sequence: {"frames", "mask_iou", "azimuth_error_deg", "velocity_steps", "velocity_error"}}: means over
-// the sequence's frames (velocity: over its used steps; null without any).
+// {sequence: {"frames", "mask_iou", "azimuth_error_deg", "velocity_steps", "velocity_error",
+// "velocity_magnitude_ratio"}}: means over the sequence's frames (velocity: over its used steps;
+// null without any).
 nlohmann::json per_sequence_json(const EvalReport& r) {
   struct Sums {
     int frames = 0, steps = 0;
-    double iou = 0, azimuth = 0, velocity = 0;
+    double iou = 0, azimuth = 0, velocity = 0, magnitude = 0;
   };
   std::map<std::string, Sums> sums;
   for (size_t i = 0; i < r.sequences.size(); ++i) {
@@ -50,6 +51,7 @@ nlohmann::json per_sequence_json(const EvalReport& r) {
       Sums& s = sums[r.sequences.at(size_t(r.velocity->step_frames[k]))];
       ++s.steps;
       s.velocity += r.velocity->step_errors[k];
+      s.magnitude += r.velocity->step_magnitude_ratios[k];
     }
   nlohmann::json out = nlohmann::json::object();
   for (const auto& [sequence, s] : sums)
@@ -57,7 +59,9 @@ nlohmann::json per_sequence_json(const EvalReport& r) {
                      {"mask_iou", r.mask ? nlohmann::json(s.iou / s.frames) : nlohmann::json(nullptr)},
                      {"azimuth_error_deg", r.azimuth ? nlohmann::json(s.azimuth / s.frames) : nlohmann::json(nullptr)},
                      {"velocity_steps", s.steps},
-                     {"velocity_error", s.steps > 0 ? nlohmann::json(s.velocity / s.steps) : nlohmann::json(nullptr)}};
+                     {"velocity_error", s.steps > 0 ? nlohmann::json(s.velocity / s.steps) : nlohmann::json(nullptr)},
+                     {"velocity_magnitude_ratio",
+                      s.steps > 0 ? nlohmann::json(s.magnitude / s.steps) : nlohmann::json(nullptr)}};
   return out;
 }
 }  // namespace

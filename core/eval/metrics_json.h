@@ -6,8 +6,8 @@
 // "kp3d_frames", "azimuth_frames"},
 // "pck_per_keypoint": {name: fraction or null},
 // "per_sequence": {sequence: {"frames", "mask_iou", "azimuth_error_deg", "velocity_steps",
-// "velocity_error"}} (means over its frames or used steps, to tell a few failed clips from a
-// uniform shortfall), "definitions": {metric: one line}}.
+// "velocity_error", "velocity_magnitude_ratio" (mean |d^_t| / |d_t|)}} (means over its frames or
+// used steps, to tell a few failed clips from a uniform shortfall), "definitions": {metric: one line}}.
 // Velocity and 3D errors need training-split predictions for their map; without them they are
 // null. A split with no moving consecutive frames makes velocity_error throw (no silent zero).
 #pragma once

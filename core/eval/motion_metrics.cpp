@@ -119,6 +119,7 @@ VelocityResult velocity_error(const std::vector<FramePrediction>& train_predicti
         ++r.skipped;
       } else {
         r.step_errors.push_back((d_hat - d).norm() / norm);
+        r.step_magnitude_ratios.push_back(d_hat.norm() / norm);
         r.step_frames.push_back(int(i));
         sum += r.step_errors.back();
         ++r.steps;

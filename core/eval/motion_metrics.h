@@ -39,8 +39,9 @@ struct VelocityResult {
   int frames = 0;         // evaluated frames
   int train_frames = 0;   // frames the map was fitted on
   double min_displacement = 0;  // the threshold used (fraction of the image size)
-  // Per used step: its error and the index (in the truths' order) of its second frame.
-  std::vector<double> step_errors;
+  // Per used step: its error, |d^_t| / |d_t| (below 1: the prediction moves less than the
+  // animal; far above: it jitters), and the index (in the truths' order) of its second frame.
+  std::vector<double> step_errors, step_magnitude_ratios;
   std::vector<int> step_frames;
   KeypointRegressor map;
 };

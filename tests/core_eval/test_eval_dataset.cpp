@@ -279,6 +279,8 @@ TEST_F(EvalDataset, WritesMetricsJsonAtomically) {
     const int steps = s["velocity_steps"].get<int>();
     velocity_steps += steps;
     if (steps > 0) velocity_sum += steps * s["velocity_error"].get<double>();
+    // Predictions in this fixture are made from the truth: they move as much as it does.
+    if (steps > 0) EXPECT_NEAR(s["velocity_magnitude_ratio"].get<double>(), 1.0, 0.1) << sequence;
     const int n = s["frames"].get<int>();
     EXPECT_EQ(n, std::count_if(test_->begin(), test_->end(), [&](const FrameTruth& t) { return t.sequence == sequence; }))
         << sequence;
