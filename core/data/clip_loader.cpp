@@ -176,10 +176,24 @@ void ClipLoader::worker() {
     }
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      ready_.emplace(ticket, std::move(result));
+      if (ticket >= delivered_) ready_.emplace(ticket, std::move(result));  // else skip() passed it
     }
     ready_cv_.notify_all();
   }
+}
+
+void ClipLoader::skip(uint64_t n) {
+  if (n == 0) return;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    delivered_ += n;
+    claimed_ = std::max(claimed_, delivered_);
+    // Clips loaded ahead for skipped tickets are dropped; those in flight are dropped by their worker.
+    ready_.erase(ready_.begin(), ready_.lower_bound(delivered_));
+    const uint64_t done = delivered_ / samples_.size();
+    while (!orders_.empty() && orders_.begin()->first < done) orders_.erase(orders_.begin());
+  }
+  work_cv_.notify_all();
 }
 
 namespace {

@@ -85,6 +85,10 @@ class ClipLoader {
   // The next clip; epochs follow one another forever. A load error is thrown here as pony::Error
   // naming the file; that sample is then skipped and the following call continues with the next.
   Clip next();
+  // Moves past the next n clips without loading them: the clip next() returns afterwards is the
+  // one it would have returned after n calls. A resumed phase skips the clips its finished steps
+  // consumed this way (loading them took longer than the steps themselves late in a phase).
+  void skip(uint64_t n);
   size_t size() const { return samples_.size(); }  // samples per epoch
   const std::vector<Sample>& samples() const { return samples_; }
   // Sample i in dataset order, loaded synchronously, never flipped: for evaluation, iterate

@@ -107,17 +107,16 @@ Rng derived_rng(uint64_t seed, int64_t iter, int64_t index) {
 
 // This rank's share of the next global batch of ranks * phase.batch clips (rank r takes clips
 // [r*B, (r+1)*B)), stacked into one FrameBatch, or into B one-clip batches when `micro`. Every
-// rank draws the whole global batch from its loader so that all ranks keep the single-process
-// clip order; the other ranks' clips are dropped.
+// rank walks the whole global batch in its loader so that all ranks keep the single-process
+// clip order; the other ranks' clips are skipped without being loaded.
 std::vector<FrameBatch> rank_batches(data::ClipLoader& loader, bool reads, const config::PhaseConfig& phase,
                                      int ranks, int rank, bool micro) {
   std::vector<data::Clip> clips;
   if (reads) {
     clips.reserve(size_t(phase.batch));
-    for (int64_t k = 0; k < int64_t(ranks) * phase.batch; ++k) {
-      data::Clip c = loader.next();
-      if (k / phase.batch == rank) clips.push_back(std::move(c));
-    }
+    loader.skip(uint64_t(rank) * uint64_t(phase.batch));
+    for (int64_t k = 0; k < phase.batch; ++k) clips.push_back(loader.next());
+    loader.skip(uint64_t(ranks - 1 - rank) * uint64_t(phase.batch));
   }
   const int parts = micro ? phase.batch : 1, per = micro ? 1 : phase.batch;
   std::vector<FrameBatch> out;
@@ -250,7 +249,7 @@ PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config:
   // The loader hands out clips in a fixed order from its seed; a resumed phase skips what the
   // steps before the checkpoint consumed.
   if (reads)
-    for (int64_t k = 0; k < (state.iter - begin) * global_batch; ++k) loader.next();
+    loader.skip(uint64_t(state.iter - begin) * uint64_t(global_batch));
 
   data::Progress progress("train " + opt.phase, end - state.iter, "it",
                           rank == 0 ? opt.progress : data::Progress::Mode::kQuiet);

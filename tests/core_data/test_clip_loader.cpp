@@ -186,6 +186,51 @@ TEST_F(TwoSequences, WorkerErrorsReachNextAndLoadingContinues) {
   EXPECT_NO_THROW(loader.next());  // the next epoch starts with a good sample
 }
 
+TEST_F(TwoSequences, SkipGivesTheStreamOfNextCallsWithoutLoading) {
+  LoaderOptions options;
+  options.frames = 2;
+  options.seed = 7;
+  options.flip = true;
+  options.prefetch = 3;
+  for (int threads : {2, 0}) {
+    options.threads = threads;
+    ClipLoader reference(index, options), skipping(index, options);
+    const size_t n = reference.size();
+    std::vector<std::tuple<size_t, int, bool, double>> stream;
+    for (size_t i = 0; i < 4 * n; ++i) stream.push_back(signature(reference.next()));
+    // next, skip 0, skip within the epoch, skip across two epochs, next...
+    size_t at = 0;
+    auto expect_next = [&] {
+      ASSERT_EQ(signature(skipping.next()), stream[at]) << threads << " threads, clip " << at;
+      ++at;
+    };
+    expect_next();
+    skipping.skip(0);
+    expect_next();
+    skipping.skip(3);
+    at += 3;
+    expect_next();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // let the workers load ahead
+    skipping.skip(2 * n + 1);
+    at += 2 * n + 1;
+    while (at < stream.size()) expect_next();
+  }
+  // Skipped clips are not loaded: the short sequence's samples (the last two in order) cannot be,
+  // yet skipping past them throws nothing, with workers or without.
+  fs::remove(index.sequences[1].frames[1].mask);
+  options.shuffle = false;
+  for (int threads : {2, 0}) {
+    options.threads = threads;
+    ClipLoader loader(index, options);
+    ASSERT_EQ(loader.size(), 7u);
+    for (int i = 0; i < 5; ++i) EXPECT_EQ(loader.next().sequence_index, 0u);
+    loader.skip(2);
+    const Clip c = loader.next();
+    EXPECT_EQ(c.epoch, 1u);
+    EXPECT_EQ(c.position, 0u);
+  }
+}
+
 TEST_F(TwoSequences, DestructorDoesNotHangOnAFullQueue) {
   LoaderOptions options;
   options.frames = 2;
