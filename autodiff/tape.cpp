@@ -115,13 +115,10 @@ real* Tape::grad_for_overwrite(int32_t id, bool& fresh) {
 }
 
 real* Tape::grad_of(int32_t id) {
-  Node& n = nodes_[static_cast<size_t>(id)];
-  if (!n.requires_grad) return nullptr;
-  if (!n.grad) {
-    n.grad = alloc(n.numel());
-    std::memset(n.grad, 0, sizeof(real) * static_cast<size_t>(n.numel()));
-  }
-  return n.grad;
+  bool fresh = false;
+  real* g = grad_for_overwrite(id, fresh);
+  if (fresh) std::memset(g, 0, sizeof(real) * static_cast<size_t>(node(id).numel()));
+  return g;
 }
 
 void Tape::backward(Var out) {

@@ -114,7 +114,7 @@ def main():
                 **sensors,
             })
         except Exception as e:
-            print(json.dumps({"name": name, "peer": "mitsuba3_" + integrator, "error": str(e)}))
+            print(json.dumps({"name": name, "peer": "mitsuba " + integrator, "error": str(e)}))
             continue
         params = mi.traverse(scene)
         key = "mesh.vertex_positions"

@@ -151,10 +151,14 @@ std::shared_ptr<const std::vector<size_t>> ClipLoader::order_locked(uint64_t epo
     it = orders_.emplace(epoch, std::make_shared<const std::vector<size_t>>(epoch_order(epoch))).first;
   }
   auto order = it->second;
+  drop_finished_orders_locked();
+  return order;
+}
+
+void ClipLoader::drop_finished_orders_locked() {
   // Epochs that next() has finished are not needed any more.
   const uint64_t done = delivered_ / samples_.size();
   while (!orders_.empty() && orders_.begin()->first < done) orders_.erase(orders_.begin());
-  return order;
 }
 
 void ClipLoader::worker() {
@@ -190,8 +194,7 @@ void ClipLoader::skip(uint64_t n) {
     claimed_ = std::max(claimed_, delivered_);
     // Clips loaded ahead for skipped tickets are dropped; those in flight are dropped by their worker.
     ready_.erase(ready_.begin(), ready_.lower_bound(delivered_));
-    const uint64_t done = delivered_ / samples_.size();
-    while (!orders_.empty() && orders_.begin()->first < done) orders_.erase(orders_.begin());
+    drop_finished_orders_locked();
   }
   work_cv_.notify_all();
 }

@@ -106,6 +106,7 @@ class ClipLoader {
   };
   Clip load_ticket(uint64_t ticket, const std::vector<size_t>& order) const;
   std::shared_ptr<const std::vector<size_t>> order_locked(uint64_t epoch);
+  void drop_finished_orders_locked();  // mutex_ held
   void worker();
 
   DatasetIndex index_;
