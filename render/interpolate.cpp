@@ -4,6 +4,7 @@
 #include "render/interpolate.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 
 #include "autodiff/thread_pool.h"
@@ -11,6 +12,32 @@
 #include "render/rasterize.h"
 
 PONY_NS_BEGIN
+
+void check_pixel_list(const char* op, const PixelList& pl) {
+  const std::vector<int64_t>& off = pl.view_offsets;
+  PONY_CHECK(pl.views >= 0 && int64_t(off.size()) == pl.views + 1 && off.front() == 0 && off.back() == pl.size(), op,
+             ": pixel list of ", pl.size(), " pixels has ", off.size(), " view offsets (",
+             off.empty() ? int64_t(-1) : off.front(), " to ", off.empty() ? int64_t(-1) : off.back(), "); expected ",
+             pl.views + 1, ", from 0 to ", pl.size());
+  for (int v = 0; v < pl.views; ++v)
+    PONY_CHECK(off[size_t(v)] <= off[size_t(v) + 1], op, ": pixel list view offsets decrease at view ", v);
+  const int64_t HW = int64_t(pl.height) * pl.width, P = pl.size();
+  const int32_t* ix = pl.index.data();
+  std::atomic<int64_t> first{P};
+  ThreadPool::global().parallel_for(0, pl.views, 1, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v)
+      for (int64_t i = off[size_t(v)]; i < off[size_t(v) + 1]; ++i)
+        if (ix[i] < v * HW || ix[i] >= (v + 1) * HW || (i > off[size_t(v)] && ix[i] <= ix[i - 1])) {
+          int64_t seen = first.load();
+          while (i < seen && !first.compare_exchange_weak(seen, i)) {
+          }
+          break;
+        }
+  });
+  const int64_t bad = first.load();
+  PONY_CHECK(bad == P, op, ": pixel list entry ", bad, " (pixel ", bad < P ? ix[bad] : -1,
+             ") is outside its view's pixels or not above the entry before it");
+}
 
 namespace {
 
@@ -38,9 +65,25 @@ void check_rast(const char* op, const Shape& s) {
 }
 
 void check_list(const char* op, const PixelList& pl, const Shape& rast) {
-  PONY_CHECK(pl.views == rast[0] && pl.height == rast[1] && pl.width == rast[2] &&
-                 int64_t(pl.view_offsets.size()) == pl.views + 1,
-             op, ": pixel list for [", pl.views, ", ", pl.height, ", ", pl.width, "] vs rast ", rast.str());
+  PONY_CHECK(pl.views == rast[0] && pl.height == rast[1] && pl.width == rast[2], op, ": pixel list for [", pl.views,
+             ", ", pl.height, ", ", pl.width, "] vs rast ", rast.str());
+  check_pixel_list(op, pl);
+}
+
+// The first of rows [0, nrows) whose pixel has a face id of F or more, or -1 when there is none.
+// Every op that reads face ids from rast checks them; it reads every row, so it runs on the pool.
+int64_t first_bad_face_row(const real* rast, const Rows& rows, int64_t nrows, int64_t F) {
+  std::atomic<int64_t> first{nrows};
+  ThreadPool::global().parallel_for(0, nrows, 4 * kRowGrain, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i)
+      if (rast_face(rast + rows.pixel(i) * 4) >= F) {
+        int64_t seen = first.load();
+        while (i < seen && !first.compare_exchange_weak(seen, i)) {
+        }
+        return;
+      }
+  });
+  return first.load() < nrows ? first.load() : -1;
 }
 
 // Copies a pixel list's indices and view offsets to the arena.
@@ -139,12 +182,14 @@ Var interpolate_impl(const char* op, Var attr, Var rast, std::span<const int32_t
   for (size_t i = 0; i < faces.size(); ++i)
     PONY_CHECK(faces[i] >= 0 && faces[i] < V, op, ": face ", i / 3, " has vertex ", faces[i], ", attr ", as.str(),
                " has ", V);
-  // Every face id in rast must exist.
-  const real* rv = rast.data();
-  for (int64_t p = 0; p < N * HW; ++p)
-    PONY_CHECK(rast_face(rv + p * 4) < F, op, ": rast pixel ", p, " has face ", rast_face(rv + p * 4), " but faces has ",
-               F);
   if (pl) check_list(op, *pl, rs);
+  // Every face id the op reads (the listed pixels', or every pixel's) must exist.
+  const real* rv = rast.data();
+  const int64_t nrows = pl ? pl->size() : N * HW;
+  const Rows check_rows{pl ? pl->index.data() : nullptr, nullptr, HW};
+  const int64_t bad = first_bad_face_row(rv, check_rows, nrows, F);
+  PONY_CHECK(bad < 0, op, ": rast pixel ", check_rows.pixel(bad), " has face ", rast_face(rv + check_rows.pixel(bad) * 4),
+             " but faces has ", F);
   Tape& t = *attr.tape;
   ProfileScope ps(render_profile().interpolate);
   const Shape out_shape = pl ? Shape{pl->size(), C} : Shape{N, rs[1], rs[2], C};
@@ -158,7 +203,6 @@ Var interpolate_impl(const char* op, Var attr, Var rast, std::span<const int32_t
   const Rows rows{at.pix, at.view_off, HW};
   const real* A = attr.data();
   real* o = out.data();
-  const int64_t nrows = pl ? pl->size() : N * HW;
   ThreadPool::global().parallel_for(0, nrows, kRowGrain, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i) {
       const int64_t p = rows.pixel(i);
@@ -212,8 +256,9 @@ void scatter_backward(Tape& t, const Node& n) {
 
 struct FaceGatherAttrs {
   const int32_t* pix;
+  const int64_t* view_off;  // [N+1] list offsets per view
   int64_t P;
-  int32_t C, F, HW;
+  int32_t C, F, HW, N;
   bool shared;
 };
 
@@ -223,14 +268,24 @@ void face_gather_backward(Tape& t, const Node& n) {
   ProfileScope ps(render_profile().backward);
   const FaceGatherAttrs a = Tape::attrs<FaceGatherAttrs>(n);
   const real* rast = t.input(n, 1).value;
-  // Serial in pixel order: several pixels share a face.
-  for (int64_t i = 0; i < a.P; ++i) {
-    const int64_t p = a.pix[i];
-    const int f = rast_face(rast + p * 4);
-    if (f < 0) continue;
-    real* d = gf + ((a.shared ? 0 : (p / a.HW) * a.F) + f) * a.C;
-    for (int c = 0; c < a.C; ++c) d[c] += n.grad[i * a.C + c];
+  // Several pixels share a face, so each face's sum runs in list order. Per-view face values
+  // are disjoint slices: one view per task. Shared ones are summed serially.
+  const auto view_rows = [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const int64_t p = a.pix[i];
+      const int f = rast_face(rast + p * 4);
+      if (f < 0) continue;
+      real* d = gf + ((a.shared ? 0 : (p / a.HW) * a.F) + f) * a.C;
+      for (int c = 0; c < a.C; ++c) d[c] += n.grad[i * a.C + c];
+    }
+  };
+  if (a.shared) {
+    view_rows(0, a.P);
+    return;
   }
+  ThreadPool::global().parallel_for(0, a.N, 1, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v) view_rows(a.view_off[v], a.view_off[v + 1]);
+  });
 }
 
 }  // namespace
@@ -246,14 +301,24 @@ PixelList covered_pixels(Var rast) {
   const int64_t HW = s[1] * s[2];
   PONY_CHECK(s[0] * HW < (int64_t(1) << 31), "covered_pixels: rast ", s.str(), " has too many pixels for int32");
   const real* r = rast.data();
-  pl.view_offsets.resize(size_t(pl.views + 1));
-  pl.index.reserve(size_t(s[0] * HW / 2));
-  for (int64_t v = 0; v < s[0]; ++v) {
-    pl.view_offsets[size_t(v)] = pl.size();
-    for (int64_t p = v * HW; p < (v + 1) * HW; ++p)
-      if (r[p * 4 + 3] > 0) pl.index.push_back(int32_t(p));
-  }
-  pl.view_offsets[size_t(pl.views)] = pl.size();
+  // Two passes on the pool, one view per task: count each view's pixels, then fill its part.
+  pl.view_offsets.assign(size_t(pl.views + 1), 0);
+  ThreadPool::global().parallel_for(0, s[0], 1, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v) {
+      int64_t n = 0;
+      for (int64_t p = v * HW; p < (v + 1) * HW; ++p) n += r[p * 4 + 3] > 0;
+      pl.view_offsets[size_t(v + 1)] = n;
+    }
+  });
+  for (int v = 0; v < pl.views; ++v) pl.view_offsets[size_t(v + 1)] += pl.view_offsets[size_t(v)];
+  pl.index.resize(size_t(pl.view_offsets[size_t(pl.views)]));
+  ThreadPool::global().parallel_for(0, s[0], 1, [&](int64_t v0, int64_t v1) {
+    for (int64_t v = v0; v < v1; ++v) {
+      int32_t* out = pl.index.data() + pl.view_offsets[size_t(v)];
+      for (int64_t p = v * HW; p < (v + 1) * HW; ++p)
+        if (r[p * 4 + 3] > 0) *out++ = int32_t(p);
+    }
+  });
   return pl;
 }
 
@@ -270,6 +335,7 @@ Var gather_pixels(Var image, const PixelList& pl) {
   const Shape& s = image.shape();
   PONY_CHECK(s.ndim == 4 && s[0] == pl.views && s[1] == pl.height && s[2] == pl.width, "gather_pixels: image ",
              s.str(), " vs pixel list [", pl.views, ", ", pl.height, ", ", pl.width, "]");
+  check_pixel_list("gather_pixels", pl);
   Tape& t = *image.tape;
   const int64_t C = s[3], P = pl.size();
   Var out = t.record("gather_pixels", Shape{P, C}, {image}, &gather_backward);
@@ -279,8 +345,10 @@ Var gather_pixels(Var image, const PixelList& pl) {
   t.attrs<ListAttrs>(out) = {pix, P, int32_t(C)};
   const real* in = image.data();
   real* o = out.data();
-  for (int64_t i = 0; i < P; ++i)
-    for (int64_t c = 0; c < C; ++c) o[i * C + c] = in[int64_t(pix[i]) * C + c];
+  ThreadPool::global().parallel_for(0, P, kRowGrain, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i)
+      for (int64_t c = 0; c < C; ++c) o[i * C + c] = in[int64_t(pix[i]) * C + c];
+  });
   return out;
 }
 
@@ -289,6 +357,7 @@ Var scatter_pixels(Var values, const PixelList& pl) {
   const Shape& s = values.shape();
   PONY_CHECK(s.ndim == 2 && s[0] == pl.size(), "scatter_pixels: values ", s.str(), " vs pixel list of ", pl.size(),
              " pixels");
+  check_pixel_list("scatter_pixels", pl);
   Tape& t = *values.tape;
   const int64_t C = s[1], P = pl.size();
   ProfileScope ps(render_profile().interpolate);
@@ -298,10 +367,15 @@ Var scatter_pixels(Var values, const PixelList& pl) {
   copy_list(t, pl, pix, off);
   t.attrs<ListAttrs>(out) = {pix, P, int32_t(C)};
   real* o = out.data();
-  std::memset(o, 0, sizeof(real) * size_t(out.numel()));
   const real* in = values.data();
-  for (int64_t i = 0; i < P; ++i)
-    for (int64_t c = 0; c < C; ++c) o[int64_t(pix[i]) * C + c] = in[i * C + c];
+  // Listed pixels are distinct, so rows can be written in any order.
+  ThreadPool::global().parallel_for(0, out.numel(), 1 << 16, [&](int64_t b, int64_t e) {
+    std::memset(o + b, 0, sizeof(real) * size_t(e - b));
+  });
+  ThreadPool::global().parallel_for(0, P, kRowGrain, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i)
+      for (int64_t c = 0; c < C; ++c) o[int64_t(pix[i]) * C + c] = in[i * C + c];
+  });
   return out;
 }
 
@@ -317,24 +391,27 @@ Var gather_face_values(Var face_values, Var rast, const PixelList& pl) {
              rs.str(), ": expected [F,C] or [N,F,C]");
   const int64_t F = shared ? fs[0] : fs[1], C = shared ? fs[1] : fs[2], HW = rs[1] * rs[2];
   const real* rv = rast.data();
-  for (int32_t p : pl.index)
-    PONY_CHECK(rast_face(rv + int64_t(p) * 4) < F, "gather_face_values: pixel ", p, " has face ",
-               rast_face(rv + int64_t(p) * 4), ", face values ", fs.str(), " has ", F);
+  const Rows check_rows{pl.index.data(), nullptr, HW};
+  const int64_t bad = first_bad_face_row(rv, check_rows, pl.size(), F);
+  PONY_CHECK(bad < 0, "gather_face_values: pixel ", check_rows.pixel(bad), " has face ",
+             rast_face(rv + check_rows.pixel(bad) * 4), ", face values ", fs.str(), " has ", F);
   Tape& t = *face_values.tape;
   const int64_t P = pl.size();
   Var out = t.record("gather_face_values", Shape{P, C}, {face_values, rast}, &face_gather_backward);
   const int32_t* pix;
   const int64_t* off;
   copy_list(t, pl, pix, off);
-  t.attrs<FaceGatherAttrs>(out) = {pix, P, int32_t(C), int32_t(F), int32_t(HW), shared};
+  t.attrs<FaceGatherAttrs>(out) = {pix, off, P, int32_t(C), int32_t(F), int32_t(HW), int32_t(pl.views), shared};
   const real* fv = face_values.data();
   real* o = out.data();
-  for (int64_t i = 0; i < P; ++i) {
-    const int64_t p = pix[i];
-    const int f = rast_face(rv + p * 4);
-    for (int64_t c = 0; c < C; ++c)
-      o[i * C + c] = f < 0 ? real(0) : fv[((shared ? 0 : (p / HW) * F) + f) * C + c];
-  }
+  ThreadPool::global().parallel_for(0, P, kRowGrain, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      const int64_t p = pix[i];
+      const int f = rast_face(rv + p * 4);
+      for (int64_t c = 0; c < C; ++c)
+        o[i * C + c] = f < 0 ? real(0) : fv[((shared ? 0 : (p / HW) * F) + f) * C + c];
+    }
+  });
   return out;
 }
 

@@ -27,6 +27,11 @@ struct PixelList {
 // Every pixel of rast whose face channel is set.
 PixelList covered_pixels(Var rast);
 
+// Throws pony::Error naming `op` unless pl is what the ops taking a list rely on (their loops
+// run in parallel): view offsets from 0 to pl.size(), non-decreasing, and each view's indices
+// strictly ascending inside that view's pixels. covered_pixels always gives such a list.
+void check_pixel_list(const char* op, const PixelList& pl);
+
 // Dense: [N,H,W,C], zeros where no face covers the pixel.
 Var interpolate(Var attr, Var rast, std::span<const int32_t> faces);
 // Compact: [P,C] for the pixels of `pixels` (which must be covered).

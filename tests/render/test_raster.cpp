@@ -1,14 +1,17 @@
 // test_raster.cpp: rasterize, interpolate and soft silhouette behaviour: OpenCL against the C++
 // references, batched views against single views, degenerate triangles, meshes behind the camera,
-// empty frames, perspective-correct barycentrics, watertightness and run-to-run determinism.
+// empty frames, perspective-correct barycentrics, watertightness, run-to-run determinism and the
+// checks of the pixel lists that the deferred ops share.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 
 #include "autodiff/ops_reduce.h"
 #include "render/camera.h"
 #include "render/interpolate.h"
+#include "render/shading.h"
 #include "render/opencl_runtime.h"
 #include "render/rasterize.h"
 #include "render/silhouette.h"
@@ -275,6 +278,67 @@ TEST(Raster, ErrorsNameTheOp) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("rasterize"), std::string::npos);
   }
+}
+
+// The deferred path's list ops run on the pool; the list they share is checked, since their
+// parallel loops rely on each view's pixels being distinct, ascending and inside that view.
+TEST(Raster, PixelListIsAscendingPerViewAndMalformedListsAreRejected) {
+  const TriMesh m = make_torus(24, 12, 1.0, 0.4, 0.2);
+  Tape t;
+  Var v = t.input(m.vertices);
+  Var clip = project_vertices(v, t.constant(mvps_of(ring_poses(3, 3.5))));
+  Var rast = rasterize(clip, m.faces, {40, 40, 1});
+  const PixelList pl = covered_pixels(rast);
+  // Against a serial scan of the face channel.
+  std::vector<int32_t> expect;
+  std::vector<int64_t> offsets = {0};
+  for (int view = 0; view < 3; ++view) {
+    for (int64_t p = view * 1600; p < (view + 1) * 1600; ++p)
+      if (rast.data()[p * 4 + 3] > 0) expect.push_back(int32_t(p));
+    offsets.push_back(int64_t(expect.size()));
+  }
+  ASSERT_GT(expect.size(), 300u);
+  EXPECT_EQ(pl.index, expect);
+  EXPECT_EQ(pl.view_offsets, offsets);
+
+  Var normals = face_normals(v, m.faces);
+  Var image = t.constant(Tensor::full(Shape{3, 40, 40, 2}, 1));
+  Var values = t.constant(Tensor::full(Shape{pl.size(), 2}, 1));
+  Var per_pixel = t.constant(Tensor::full(Shape{pl.size(), 3}, 1));
+  Var campos = t.constant(Tensor(Shape{3, 3})), rotation = t.constant(Tensor(Shape{3, 3, 3}));
+  Var light = t.constant(Tensor(Shape{3, 5}));
+  const auto all_ops_reject = [&](const PixelList& bad, const char* why) {
+    SCOPED_TRACE(why);
+    const auto expect_error = [](const std::function<void()>& f, const std::string& op) {
+      try {
+        f();
+        ADD_FAILURE() << op << " accepted the list";
+      } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find(op + ": pixel list"), std::string::npos) << e.what();
+      }
+    };
+    expect_error([&] { interpolate_pixels(v, rast, m.faces, bad); }, "interpolate_pixels");
+    expect_error([&] { gather_face_values(normals, rast, bad); }, "gather_face_values");
+    expect_error([&] { gather_pixels(image, bad); }, "gather_pixels");
+    if (bad.size() == pl.size()) expect_error([&] { scatter_pixels(values, bad); }, "scatter_pixels");
+    expect_error([&] { shade_diffuse(per_pixel, per_pixel, per_pixel, campos, rotation, light, bad); },
+                 "shade_diffuse");
+  };
+  PixelList twice = pl;
+  twice.index[5] = twice.index[4];  // a pixel listed twice: parallel scatters would race on it
+  all_ops_reject(twice, "duplicate");
+  PixelList descending = pl;
+  std::swap(descending.index[7], descending.index[8]);
+  all_ops_reject(descending, "not ascending");
+  PixelList wrong_view = pl;
+  wrong_view.view_offsets[1] += 1;  // view 1's first pixel counted in view 0
+  all_ops_reject(wrong_view, "pixel outside its view");
+  PixelList outside = pl;
+  outside.index.back() = 3 * 1600;  // past the last pixel
+  all_ops_reject(outside, "outside the image");
+  PixelList short_offsets = pl;
+  short_offsets.view_offsets.back() -= 1;
+  all_ops_reject(short_offsets, "offsets do not end at the size");
 }
 
 }  // namespace
