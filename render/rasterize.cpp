@@ -58,13 +58,15 @@ void rasterize_backward(Tape& t, const Node& n) {
         const real u[3] = {A[1] * C[2] - A[2] * C[1], A[2] * C[0] - A[0] * C[2], A[0] * C[1] - A[1] * C[0]};
         const real S = u[0] + u[1] + u[2];
         if (S == 0) continue;
-        const real b[3] = {u[0] / S, u[1] / S, u[2] / S};
-        const real bw = b[0] * q[0][3] + b[1] * q[1][3] + b[2] * q[2][3];
-        const real zo = (b[0] * q[0][2] + b[1] * q[1][2] + b[2] * q[2][2]) / bw;
+        // Two divides per pixel, not eight: they dominated this loop.
+        const real iS = real(1) / S;
+        const real b[3] = {u[0] * iS, u[1] * iS, u[2] * iS};
+        const real ibw = real(1) / (b[0] * q[0][3] + b[1] * q[1][3] + b[2] * q[2][3]);
+        const real zo = (b[0] * q[0][2] + b[1] * q[1][2] + b[2] * q[2][2]) * ibw;
         real gb[3] = {gr[0], gr[1], 0};
         real gz[3] = {0, 0, 0}, gw[3] = {0, 0, 0};
         if (gr[2] != 0) {
-          const real s = gr[2] / bw;
+          const real s = gr[2] * ibw;
           for (int k = 0; k < 3; ++k) {
             gb[k] += s * (q[k][2] - zo * q[k][3]);
             gz[k] = s * b[k];
@@ -72,7 +74,7 @@ void rasterize_backward(Tape& t, const Node& n) {
           }
         }
         const real gbb = gb[0] * b[0] + gb[1] * b[1] + gb[2] * b[2];
-        const real gu[3] = {(gb[0] - gbb) / S, (gb[1] - gbb) / S, (gb[2] - gbb) / S};
+        const real gu[3] = {(gb[0] - gbb) * iS, (gb[1] - gbb) * iS, (gb[2] - gbb) * iS};
         const real ga[3] = {C[1] * gu[2] - C[2] * gu[1], C[2] * gu[0] - C[0] * gu[2], C[0] * gu[1] - C[1] * gu[0]};
         const real gcc[3] = {gu[1] * A[2] - gu[2] * A[1], gu[2] * A[0] - gu[0] * A[2], gu[0] * A[1] - gu[1] * A[0]};
         for (int k = 0; k < 3; ++k) {

@@ -50,6 +50,12 @@ inline void normalize_vjp(const real* y, real len, const real* g, real* gx) {
   for (int k = 0; k < 3; ++k) gx[k] = (g[k] - y[k] * d) / len;
 }
 
+// The same with 1 / |x| given (the per-pixel shading keeps inverse lengths: one divide each).
+inline void normalize_vjp_inv(const real* y, real inv_len, const real* g, real* gx) {
+  const real d = dot3(y, g);
+  for (int k = 0; k < 3; ++k) gx[k] = (g[k] - y[k] * d) * inv_len;
+}
+
 void check_mesh(const char* op, Var v, std::span<const int32_t> faces, int64_t& N, int64_t& V) {
   PONY_CHECK(v.valid(), op, ": empty variable");
   const Shape& s = v.shape();
@@ -139,34 +145,35 @@ struct ShadeAttrs {
 constexpr real kBendThreshold = real(0.1);
 
 // Forward of one pixel, with what the backward needs.
+// Lengths are kept as their inverses: a divide per vector rather than per component.
 struct ShadeEval {
-  real v[3], vraw_len;         // unit view vector and |campos - pos|
-  real ng[3], ng_len;          // unit geometric normal (before the flip) and the input's length
-  real ns[3], ns_len;          // unit smooth normal (before the flip)
+  real v[3], v_inv;            // unit view vector and 1 / |campos - pos|
+  real ng[3], ng_inv;          // unit geometric normal (before the flip) and 1 / the input's length
+  real ns[3], ns_inv;          // unit smooth normal (before the flip)
   real s;                      // flip sign
   real dp, t;
-  real m[3], mc[3], mc_len, nc[3];
+  real m[3], mc[3], mc_inv, nc[3];
   real l, out;
 };
 
 inline void shade_eval(const real* pos, const real* ngi, const real* nsi, const real* cam, const real* R,
                        const real* light, ShadeEval& e) {
   for (int k = 0; k < 3; ++k) e.v[k] = cam[k] - pos[k];
-  e.vraw_len = std::sqrt(dot3(e.v, e.v));
-  e.ng_len = std::sqrt(dot3(ngi, ngi));
-  e.ns_len = std::sqrt(dot3(nsi, nsi));
+  e.v_inv = real(1) / std::sqrt(dot3(e.v, e.v));
+  e.ng_inv = real(1) / std::sqrt(dot3(ngi, ngi));
+  e.ns_inv = real(1) / std::sqrt(dot3(nsi, nsi));
   for (int k = 0; k < 3; ++k) {
-    e.v[k] /= e.vraw_len;
-    e.ng[k] = ngi[k] / e.ng_len;
-    e.ns[k] = nsi[k] / e.ns_len;
+    e.v[k] *= e.v_inv;
+    e.ng[k] = ngi[k] * e.ng_inv;
+    e.ns[k] = nsi[k] * e.ns_inv;
   }
   e.s = dot3(e.v, e.ng) < 0 ? real(-1) : real(1);
   e.dp = e.s * dot3(e.v, e.ns);
   e.t = std::min(std::max(e.dp / kBendThreshold, real(0)), real(1));
   for (int k = 0; k < 3; ++k) e.m[k] = e.s * (e.ng[k] + e.t * (e.ns[k] - e.ng[k]));
   for (int i = 0; i < 3; ++i) e.mc[i] = R[i * 3] * e.m[0] + R[i * 3 + 1] * e.m[1] + R[i * 3 + 2] * e.m[2];
-  e.mc_len = std::sqrt(dot3(e.mc, e.mc));
-  for (int k = 0; k < 3; ++k) e.nc[k] = e.mc[k] / e.mc_len;
+  e.mc_inv = real(1) / std::sqrt(dot3(e.mc, e.mc));
+  for (int k = 0; k < 3; ++k) e.nc[k] = e.mc[k] * e.mc_inv;
   e.l = dot3(light, e.nc);
   e.out = light[3] + light[4] * std::max(e.l, real(0));
 }
@@ -204,7 +211,7 @@ void shade_backward(Tape& t, const Node& n) {
         if (g_light)
           for (int k = 0; k < 3; ++k) g_light[view * 5 + k] += gl * e.nc[k];
         real gnc[3] = {gl * L[0], gl * L[1], gl * L[2]}, gmc[3];
-        normalize_vjp(e.nc, e.mc_len, gnc, gmc);
+        normalize_vjp_inv(e.nc, e.mc_inv, gnc, gmc);
         if (g_R)
           for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) g_R[view * 9 + r * 3 + c] += gmc[r] * e.m[c];
@@ -225,14 +232,14 @@ void shade_backward(Tape& t, const Node& n) {
         }
         real tmp[3];
         if (g_ng) {
-          normalize_vjp(e.ng, e.ng_len, gng, tmp);
+          normalize_vjp_inv(e.ng, e.ng_inv, gng, tmp);
           for (int k = 0; k < 3; ++k) g_ng[i * 3 + k] += tmp[k];
         }
         if (g_ns) {
-          normalize_vjp(e.ns, e.ns_len, gns, tmp);
+          normalize_vjp_inv(e.ns, e.ns_inv, gns, tmp);
           for (int k = 0; k < 3; ++k) g_ns[i * 3 + k] += tmp[k];
         }
-        normalize_vjp(e.v, e.vraw_len, gv, tmp);
+        normalize_vjp_inv(e.v, e.v_inv, gv, tmp);
         for (int k = 0; k < 3; ++k) {
           if (g_pos) g_pos[i * 3 + k] -= tmp[k];
           if (g_cam) g_cam[view * 3 + k] += tmp[k];
@@ -304,7 +311,7 @@ Var shade_diffuse(Var pos, Var n_geom, Var n_smooth, Var campos, Var rotation, V
   for (Var v : {pos, n_geom, n_smooth, campos, rotation, light})
     PONY_CHECK(v.valid() && v.tape == pos.tape, op, ": operands on different tapes (or empty)");
   const int64_t P = pl.size(), N = pl.views;
-  PONY_CHECK(int64_t(pl.view_offsets.size()) == N + 1, op, ": pixel list without view offsets");
+  check_pixel_list(op, pl);
   for (Var v : {pos, n_geom, n_smooth})
     PONY_CHECK(v.shape() == Shape({P, 3}), op, ": per-pixel input ", v.shape().str(), " vs ", P,
                " pixels: expected [P,3]");
