@@ -69,7 +69,11 @@ BroadcastPlan weight_plan(const Node& p, const Node* w, const char* op) {
 template <class L>
 void loss_backward(Tape& t, const Node& n) {
   const LossAttrs at = Tape::attrs<LossAttrs>(n);
-  real* gp = t.input_grad(n, 0);
+  // The loss is usually the first consumer to reach pred's gradient (an image's, megabytes):
+  // then it writes it rather than adding to zeros. The target's is taken after, so a target that
+  // is pred itself adds to what pred's line wrote.
+  bool overwrite_p = false;
+  real* gp = t.grad_for_overwrite(t.input_id(n, 0), overwrite_p);
   real* gt = t.input_grad(n, 1);
   real* gw = at.has_weight ? t.input_grad(n, 2) : nullptr;
   const Node& np = t.input(n, 0);
@@ -82,16 +86,22 @@ void loss_backward(Tape& t, const Node& n) {
   const int64_t N = np.numel();
   const bool reduced = at.reduction != Reduction::kNone;
   const real g0 = reduced ? (at.reduction == Reduction::kMean ? g[0] / real(N) : g[0]) : real(0);
-  if (gp || gt) {
+  const auto sweep = [&](auto overwrite) {
     ThreadPool::global().parallel_for(0, N, kGrain, [&](int64_t b, int64_t e) {
       plan.for_each(b, e, [&](int64_t i, int64_t, int64_t iw) {
         real gi = reduced ? g0 : g[i];
         if (w) gi *= w[iw];
-        if (gp) gp[i] += gi * L::dp(p[i], tg[i]);
+        if (gp) {
+          const real d = gi * L::dp(p[i], tg[i]);
+          if constexpr (decltype(overwrite)::value) gp[i] = d;
+          else gp[i] += d;
+        }
         if (gt) gt[i] += gi * L::dt(p[i], tg[i]);
       });
     });
-  }
+  };
+  if (overwrite_p) sweep(std::true_type{});
+  else if (gp || gt) sweep(std::false_type{});
   if (gw) {
     auto add_w = [&](int64_t i, int64_t, int64_t iw) { gw[iw] += (reduced ? g0 : g[i]) * L::f(p[i], tg[i]); };
     if (plan.kind == BroadcastPlan::kSame) {

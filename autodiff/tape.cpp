@@ -2,6 +2,7 @@
 #include "autodiff/tape.h"
 
 #include "autodiff/profile.h"
+#include "autodiff/thread_pool.h"
 
 #include <algorithm>
 #include <cstring>
@@ -117,7 +118,17 @@ real* Tape::grad_for_overwrite(int32_t id, bool& fresh) {
 real* Tape::grad_of(int32_t id) {
   bool fresh = false;
   real* g = grad_for_overwrite(id, fresh);
-  if (fresh) std::memset(g, 0, sizeof(real) * static_cast<size_t>(node(id).numel()));
+  if (!fresh) return g;
+  // Images' gradients run to megabytes: one thread's memset of them left the other cores idle.
+  const int64_t n = node(id).numel();
+  constexpr int64_t kParallelFill = int64_t(1) << 17;  // elements
+  if (n < kParallelFill) {
+    std::memset(g, 0, sizeof(real) * static_cast<size_t>(n));
+  } else {
+    ThreadPool::global().parallel_for(0, n, kParallelFill / 2, [g](int64_t b, int64_t e) {
+      std::memset(g + b, 0, sizeof(real) * static_cast<size_t>(e - b));
+    });
+  }
   return g;
 }
 

@@ -18,6 +18,8 @@
 
 #include "autodiff/error.h"
 #include "autodiff/ops_elementwise.h"
+#include "autodiff/ops_loss.h"
+#include "autodiff/ops_reduce.h"
 #include "autodiff/tape.h"
 #include "autodiff/tensor.h"
 
@@ -333,6 +335,46 @@ TEST(Tape, NoGradientIsAllocatedWhereNoneIsNeeded) {
   // grad_tensor() of a node without gradient is zeros.
   Tensor z = k.grad_tensor();
   for (int i = 0; i < 4; ++i) EXPECT_EQ(z[i], 0);
+}
+
+// A loss reached first writes its prediction's gradient without zeroing it (the arena here holds
+// the last pass's junk); reached after another consumer, it adds. Sizes on both sides of the
+// gradient's parallel zero fill.
+TEST(Tape, LossOverwritesPredictionGradientOnlyWhenFirst) {
+  for (const int64_t n : {int64_t(1000), int64_t(300000)}) {
+    Tensor x(Shape{n}), target(Shape{n}), junk(Shape{n});
+    for (int64_t i = 0; i < n; ++i) {
+      x[i] = real(std::sin(0.37 * double(i)));
+      target[i] = real(std::cos(0.11 * double(i)));
+      junk[i] = real(1e6);
+    }
+    const real c = real(0.25);
+    Tape tape;
+    for (int order = 0; order < 3; ++order) {
+      for (int pass = 0; pass < 2; ++pass) {  // pass 0 leaves junk in the arena's grad blocks
+        tape.clear();
+        Var vx = tape.input(pass == 0 ? junk : x);
+        Var vt = tape.constant(target);
+        // Recorded in separate statements: the operands of + may be evaluated in either order.
+        Var first, second;
+        if (order == 0) {  // the sum's backward runs first, then the loss adds
+          first = mse_loss(vx, vt);
+          second = sum(vx * c);
+        } else {  // the loss's backward runs first; in order 2 pred is its target (gradient 0)
+          first = sum(vx * c);
+          second = order == 1 ? mse_loss(vx, vt) : mse_loss(vx, vx);
+        }
+        tape.backward(first + second);
+        if (pass == 0) continue;
+        int64_t wrong = 0;
+        for (int64_t i = 0; i < n; ++i) {
+          const double expect = (order == 2 ? 0.0 : 2.0 * (double(x[i]) - double(target[i])) / double(n)) + c;
+          wrong += std::fabs(double(vx.grad()[i]) - expect) > 1e-6;
+        }
+        EXPECT_EQ(wrong, 0) << "n " << n << ", order " << order;
+      }
+    }
+  }
 }
 
 }  // namespace
