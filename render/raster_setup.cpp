@@ -178,6 +178,8 @@ Bins bin_faces(Tape& tape, const int32_t* fi, int views, int F, const TileGrid& 
     view_start[v] = run;
     run += view_total[v];
   }
+  // A fill cursor per tile, from the arena (a step allocates nothing on the heap once warm).
+  int32_t* cursors = tape.alloc_as<int32_t>(int64_t(views) * T);
   ThreadPool::global().parallel_for(0, views, 1, [&](int64_t v0, int64_t v1) {
     for (int64_t v = v0; v < v1; ++v) {
       int32_t* off = b.offsets + v * T;
@@ -187,8 +189,8 @@ Bins bin_faces(Tape& tape, const int32_t* fi, int views, int F, const TileGrid& 
         off[t] = int32_t(s);
         s += c;
       }
-      // Cursor per tile: reuse a scratch copy of the starts.
-      std::vector<int32_t> cur(off, off + T);
+      int32_t* cur = cursors + v * T;
+      std::copy(off, off + T, cur);
       for (int f = 0; f < F; ++f) {
         const int32_t* n = fi + (v * F + f) * kFaceInts;
         if (!n[5]) continue;
