@@ -28,6 +28,20 @@ static bool is_suffix(const Shape& small, const Shape& out) {
   return true;
 }
 
+// `small` (right-aligned against `out`) equals out's first k dims and is 1 on the others, k >= 1;
+// sets inner to the product of out's other dims.
+static bool is_prefix(const Shape& small, const Shape& out, int64_t& inner) {
+  const auto dim = [&](int d) { const int i = small.ndim - out.ndim + d; return i >= 0 ? small.dims[i] : 1; };
+  int k = out.ndim;
+  while (k > 0 && dim(k - 1) == 1) --k;
+  if (k == 0) return false;
+  for (int d = 0; d < k; ++d)
+    if (dim(d) != out.dims[d]) return false;
+  inner = 1;
+  for (int d = k; d < out.ndim; ++d) inner *= out.dims[d];
+  return true;
+}
+
 BroadcastPlan::BroadcastPlan(const Shape& a, const Shape& b, const char* op) {
   out = broadcast_shapes(a, b, op);
   n = out.numel();
@@ -48,6 +62,8 @@ BroadcastPlan::BroadcastPlan(const Shape& a, const Shape& b, const char* op) {
   else if (nb == 1) kind = kScalarB;
   else if (nb == n && is_suffix(a, out)) kind = kSuffixA;
   else if (na == n && is_suffix(b, out)) kind = kSuffixB;
+  else if (nb == n && is_prefix(a, out, inner)) kind = kPrefixA;
+  else if (na == n && is_prefix(b, out, inner)) kind = kPrefixB;
   else kind = kGeneral;
 }
 

@@ -2,7 +2,8 @@
 //
 // BroadcastPlan gives, for every element of the output, the offsets into both operands; it has
 // fast paths for the common layouts (same shape, scalar operand, operand that is a suffix of the
-// output like a bias) and an odometer walk for the rest.
+// output like a bias, operand that is a prefix of it like a per-pixel scalar [P,1] against
+// [P,C]) and an odometer walk for the rest.
 #pragma once
 #include <cstdint>
 
@@ -13,10 +14,13 @@ namespace pony {
 Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op);
 
 struct BroadcastPlan {
-  enum Kind { kSame, kScalarA, kScalarB, kSuffixA, kSuffixB, kGeneral };
+  enum Kind { kSame, kScalarA, kScalarB, kSuffixA, kSuffixB, kPrefixA, kPrefixB, kGeneral };
   Kind kind = kGeneral;
   Shape out;
   int64_t n = 0, na = 0, nb = 0;
+  // kPrefixA / kPrefixB: the smaller operand has the output's leading dims and 1 on the rest, so
+  // element i of the output reads element i / inner of it.
+  int64_t inner = 1;
   int64_t stride_a[Shape::kMaxDims] = {}, stride_b[Shape::kMaxDims] = {};  // 0 on broadcast dims
 
   BroadcastPlan(const Shape& a, const Shape& b, const char* op);
@@ -42,6 +46,16 @@ struct BroadcastPlan {
       case kScalarB: for (int64_t i = begin; i < end; ++i) f(i, i, int64_t(0)); return;
       case kSuffixA: for (int64_t i = begin; i < end; ++i) f(i, i % na, i); return;
       case kSuffixB: for (int64_t i = begin; i < end; ++i) f(i, i, i % nb); return;
+      case kPrefixA:
+      case kPrefixB: {
+        int64_t row = begin / inner, col = begin % inner;  // no division per element
+        for (int64_t i = begin; i < end; ++i) {
+          if (kind == kPrefixA) f(i, row, i);
+          else f(i, i, row);
+          if (++col == inner) col = 0, ++row;
+        }
+        return;
+      }
       case kGeneral: break;
     }
     const int nd = out.ndim;

@@ -4,6 +4,7 @@
 // so that exp, sigmoid, tanh and sqrt reuse their output). One template records and runs them.
 #include "autodiff/ops_elementwise.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "autodiff/broadcast.h"
@@ -183,11 +184,34 @@ void binary_backward(Tape& t, const Node& n) {
     });
     return;
   }
-  // Broadcast operands receive sums over the stretched dims; a serial sweep keeps the
-  // accumulation order fixed (deterministic bits).
+  // An operand of the output's shape takes one term per element: any chunking will do.
+  real* const ga_full = plan.na == plan.n ? ga : nullptr;
+  real* const gb_full = plan.nb == plan.n ? gb : nullptr;
+  if (ga_full || gb_full)
+    ThreadPool::global().parallel_for(0, plan.n, kGrain, [&](int64_t lo, int64_t hi) {
+      plan.for_each(lo, hi, [&](int64_t i, int64_t ia, int64_t ib) {
+        if (ga_full) ga_full[ia] += da(i, ia, ib);
+        if (gb_full) gb_full[ib] += db(i, ia, ib);
+      });
+    });
+  // A broadcast operand receives sums over its stretched dims, each in output order (fixed
+  // bits). A prefix operand's elements sum disjoint runs of the output: parallel over them.
+  real* const ga_sum = ga_full ? nullptr : ga;
+  real* const gb_sum = gb_full ? nullptr : gb;
+  if (!ga_sum && !gb_sum) return;
+  if (plan.kind == BroadcastPlan::kPrefixA || plan.kind == BroadcastPlan::kPrefixB) {
+    const bool prefix_a = plan.kind == BroadcastPlan::kPrefixA;
+    real* const gs = prefix_a ? ga_sum : gb_sum;
+    const int64_t inner = plan.inner;
+    ThreadPool::global().parallel_for(0, plan.n / inner, std::max<int64_t>(1, kGrain / inner), [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r)
+        for (int64_t i = r * inner; i < (r + 1) * inner; ++i) gs[r] += prefix_a ? da(i, r, i) : db(i, i, r);
+    });
+    return;
+  }
   plan.for_each(0, plan.n, [&](int64_t i, int64_t ia, int64_t ib) {
-    if (ga) ga[ia] += da(i, ia, ib);
-    if (gb) gb[ib] += db(i, ia, ib);
+    if (ga_sum) ga_sum[ia] += da(i, ia, ib);
+    if (gb_sum) gb_sum[ib] += db(i, ia, ib);
   });
 }
 
@@ -200,13 +224,10 @@ Var binary(const char* name, BinOp op, Var a, Var b) {
   const real* x = a.data();
   const real* y = b.data();
   real* z = out.data();
-  if (plan.kind == BroadcastPlan::kGeneral) {
-    plan.for_each(0, plan.n, [&](int64_t i, int64_t ia, int64_t ib) { z[i] = apply(op, x[ia], y[ib]); });
-  } else {
-    ThreadPool::global().parallel_for(0, plan.n, kGrain, [&](int64_t lo, int64_t hi) {
-      plan.for_each(lo, hi, [&](int64_t i, int64_t ia, int64_t ib) { z[i] = apply(op, x[ia], y[ib]); });
-    });
-  }
+  // Outputs are disjoint, and for_each starts anywhere: every layout runs in parallel.
+  ThreadPool::global().parallel_for(0, plan.n, kGrain, [&](int64_t lo, int64_t hi) {
+    plan.for_each(lo, hi, [&](int64_t i, int64_t ia, int64_t ib) { z[i] = apply(op, x[ia], y[ib]); });
+  });
   return out;
 }
 

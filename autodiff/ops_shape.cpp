@@ -338,6 +338,15 @@ void expand_backward(Tape& t, const Node& n) {
     });
     return;
   }
+  if (plan.kind == BroadcastPlan::kPrefixA) {
+    // Only trailing dims were stretched: each of a's elements sums one run of g, in order.
+    const int64_t inner = plan.inner;
+    ThreadPool::global().parallel_for(0, plan.na, chunk_grain(inner), [&](int64_t b, int64_t e) {
+      for (int64_t j = b; j < e; ++j)
+        for (int64_t c = 0; c < inner; ++c) ga[j] += g[j * inner + c];
+    });
+    return;
+  }
   // General stretch pattern: one serial sweep keeps the accumulation order fixed.
   plan.for_each(0, plan.n, [&](int64_t i, int64_t ia, int64_t) { ga[ia] += g[i]; });
 }

@@ -29,6 +29,8 @@ void add_binary(GradcheckRegistry& r, const std::string& name, std::function<Var
       {Shape{4}, Shape{2, 3, 4}},        // suffix first
       {Shape{2, 1, 4}, Shape{3, 1}},     // both stretch
       {Shape{2, 3, 1}, Shape{1, 3, 5}},  // general
+      {Shape{5, 3}, Shape{5, 1}},        // prefix: a per-row scalar (albedo x shading)
+      {Shape{2, 1, 1}, Shape{2, 3, 4}},  // prefix first
   };
   for (const auto& [sa, sb] : pairs) {
     const std::string n = name + "/" + sa.str() + "x" + sb.str();

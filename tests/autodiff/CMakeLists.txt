@@ -2,6 +2,7 @@
 # in the double build (the precision `pony gradcheck` runs in).
 pony_add_gtest(autodiff_tape SOURCES tape_test.cpp LIBS pony_autodiff)
 pony_add_gtest(autodiff_ops_shape SOURCES ops_shape_test.cpp LIBS pony_autodiff)
+pony_add_gtest(autodiff_broadcast SOURCES broadcast_test.cpp LIBS pony_autodiff)
 pony_add_gtest(autodiff_thread_pool SOURCES thread_pool_test.cpp LIBS pony_autodiff)
 pony_add_gtest(autodiff_gemm SOURCES gemm_test.cpp LIBS pony_autodiff)
 pony_add_gtest(autodiff_profile SOURCES profile_test.cpp LIBS pony_autodiff)
