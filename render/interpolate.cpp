@@ -107,63 +107,74 @@ void interp_backward(Tape& t, const Node& n) {
   const real* g = n.grad;
   const int C = a.C;
   const Rows rows{a.pix, a.view_off, a.HW};
-  const int64_t nrows = n.numel() / C;
-  if (gr) {
-    ThreadPool::global().parallel_for(0, nrows, kRowGrain, [&](int64_t b, int64_t e) {
+  const int64_t VC = int64_t(a.V) * C;
+  // Shared attributes: one scratch slice per view, summed over views in order afterwards.
+  real* scratch = nullptr;
+  if (ga && a.shared && a.N > 1) {
+    scratch = t.alloc(int64_t(a.N) * VC);
+    std::memset(scratch, 0, sizeof(real) * size_t(a.N * VC));
+  }
+  // rast's gradient for row i (the barycentrics' share).
+  const auto rast_grad = [&](int64_t i, int64_t p, const real* A, const int64_t* v) {
+    const real* gi = g + i * C;
+    const real* A0 = A + v[0] * C;
+    const real* A1 = A + v[1] * C;
+    const real* A2 = A + v[2] * C;
+    real s0 = 0, s1 = 0;
+    for (int c = 0; c < C; ++c) {
+      s0 += gi[c] * (A0[c] - A2[c]);
+      s1 += gi[c] * (A1[c] - A2[c]);
+    }
+    gr[p * 4] += s0;
+    gr[p * 4 + 1] += s1;
+  };
+  // With fewer views than threads, rast's gradient runs over rows on its own first; otherwise
+  // one pass per view serves both gradients (rows read once). Either way each element gets the
+  // same terms in the same order: a view's rows write only its own pixels of gr and its own
+  // slice of ga (or scratch), in row order.
+  const bool gr_by_rows = gr && a.N < ThreadPool::global().size();
+  if (gr_by_rows) {
+    ThreadPool::global().parallel_for(0, n.numel() / C, kRowGrain, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
         const int64_t p = rows.pixel(i);
         const int f = rast_face(rast + p * 4);
         if (f < 0) continue;
-        const int64_t view = p / a.HW;
-        const real* A = attr + (a.shared ? 0 : view * a.V * C);
-        const real* A0 = A + int64_t(a.faces[f * 3]) * C;
-        const real* A1 = A + int64_t(a.faces[f * 3 + 1]) * C;
-        const real* A2 = A + int64_t(a.faces[f * 3 + 2]) * C;
-        const real* gi = g + i * C;
-        real s0 = 0, s1 = 0;
-        for (int c = 0; c < C; ++c) {
-          s0 += gi[c] * (A0[c] - A2[c]);
-          s1 += gi[c] * (A1[c] - A2[c]);
-        }
-        gr[p * 4] += s0;
-        gr[p * 4 + 1] += s1;
+        const int64_t v[3] = {a.faces[f * 3], a.faces[f * 3 + 1], a.faces[f * 3 + 2]};
+        rast_grad(i, p, attr + (a.shared ? 0 : (p / a.HW) * VC), v);
       }
     });
+    if (!ga) return;
   }
-  if (ga) {
-    const int64_t VC = int64_t(a.V) * C;
-    // Shared attributes: one scratch slice per view, summed over views in order afterwards.
-    real* scratch = nullptr;
-    if (a.shared && a.N > 1) {
-      scratch = t.alloc(int64_t(a.N) * VC);
-      std::memset(scratch, 0, sizeof(real) * size_t(a.N * VC));
-    }
-    ThreadPool::global().parallel_for(0, a.N, 1, [&](int64_t v0, int64_t v1) {
-      for (int64_t view = v0; view < v1; ++view) {
-        real* dst = scratch ? scratch + view * VC : (a.shared ? ga : ga + view * VC);
-        for (int64_t i = rows.begin(view); i < rows.end(view); ++i) {
-          const int64_t p = rows.pixel(i);
-          const real* r = rast + p * 4;
-          const int f = rast_face(r);
-          if (f < 0) continue;
-          const real b[3] = {r[0], r[1], real(1) - r[0] - r[1]};
+  ThreadPool::global().parallel_for(0, a.N, 1, [&](int64_t v0, int64_t v1) {
+    for (int64_t view = v0; view < v1; ++view) {
+      const real* A = attr + (a.shared ? 0 : view * VC);
+      real* dst = !ga ? nullptr : scratch ? scratch + view * VC : (a.shared ? ga : ga + view * VC);
+      for (int64_t i = rows.begin(view); i < rows.end(view); ++i) {
+        const int64_t p = rows.pixel(i);
+        const real* r = rast + p * 4;
+        const int f = rast_face(r);
+        if (f < 0) continue;
+        const int64_t v[3] = {a.faces[f * 3], a.faces[f * 3 + 1], a.faces[f * 3 + 2]};
+        if (gr && !gr_by_rows) rast_grad(i, p, A, v);
+        if (dst) {
           const real* gi = g + i * C;
+          const real b[3] = {r[0], r[1], real(1) - r[0] - r[1]};
           for (int k = 0; k < 3; ++k) {
-            real* d = dst + int64_t(a.faces[f * 3 + k]) * C;
+            real* d = dst + v[k] * C;
             for (int c = 0; c < C; ++c) d[c] += b[k] * gi[c];
           }
         }
       }
-    });
-    if (scratch) {
-      ThreadPool::global().parallel_for(0, VC, 1 << 14, [&](int64_t b, int64_t e) {
-        for (int64_t j = b; j < e; ++j) {
-          real s = 0;
-          for (int64_t view = 0; view < a.N; ++view) s += scratch[view * VC + j];
-          ga[j] += s;
-        }
-      });
     }
+  });
+  if (scratch) {
+    ThreadPool::global().parallel_for(0, VC, 1 << 14, [&](int64_t b, int64_t e) {
+      for (int64_t j = b; j < e; ++j) {
+        real s = 0;
+        for (int64_t view = 0; view < a.N; ++view) s += scratch[view * VC + j];
+        ga[j] += s;
+      }
+    });
   }
 }
 
