@@ -5,6 +5,7 @@
 // output like a bias, operand that is a prefix of it like a per-pixel scalar [P,1] against
 // [P,C]) and an odometer walk for the rest.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 
 #include "autodiff/shape.h"
@@ -58,6 +59,8 @@ struct BroadcastPlan {
       }
       case kGeneral: break;
     }
+    // The odometer advances a row of the last dim at a time; inside a row both offsets move by
+    // 0 or 1, and the common stride pairs get loops of their own (they vectorise).
     const int nd = out.ndim;
     int64_t idx[Shape::kMaxDims] = {};
     int64_t rem = begin, ia = 0, ib = 0;
@@ -67,9 +70,22 @@ struct BroadcastPlan {
       ia += idx[d] * stride_a[d];
       ib += idx[d] * stride_b[d];
     }
-    for (int64_t i = begin; i < end; ++i) {
-      f(i, ia, ib);
-      for (int d = nd - 1; d >= 0; --d) {
+    const int64_t last = out.dims[nd - 1], sa = stride_a[nd - 1], sb = stride_b[nd - 1];
+    for (int64_t i = begin; i < end;) {
+      const int64_t run = std::min(end - i, last - idx[nd - 1]);
+      if (sa == 1 && sb == 1) for (int64_t j = 0; j < run; ++j) f(i + j, ia + j, ib + j);
+      else if (sa == 1 && sb == 0) for (int64_t j = 0; j < run; ++j) f(i + j, ia + j, ib);
+      else if (sa == 0 && sb == 1) for (int64_t j = 0; j < run; ++j) f(i + j, ia, ib + j);
+      else for (int64_t j = 0; j < run; ++j) f(i + j, ia + j * sa, ib + j * sb);
+      i += run;
+      ia += run * sa;
+      ib += run * sb;
+      idx[nd - 1] += run;
+      if (idx[nd - 1] < last) break;  // only the last run of [begin, end) can stop inside a row
+      ia -= sa * last;
+      ib -= sb * last;
+      idx[nd - 1] = 0;
+      for (int d = nd - 2; d >= 0; --d) {
         ia += stride_a[d];
         ib += stride_b[d];
         if (++idx[d] < out.dims[d]) break;

@@ -209,10 +209,23 @@ void binary_backward(Tape& t, const Node& n) {
     });
     return;
   }
-  plan.for_each(0, plan.n, [&](int64_t i, int64_t ia, int64_t ib) {
-    if (ga_sum) ga_sum[ia] += da(i, ia, ib);
-    if (gb_sum) gb_sum[ib] += db(i, ia, ib);
-  });
+  const auto sum_range = [&](int64_t lo, int64_t hi) {
+    plan.for_each(lo, hi, [&](int64_t i, int64_t ia, int64_t ib) {
+      if (ga_sum) ga_sum[ia] += da(i, ia, ib);
+      if (gb_sum) gb_sum[ib] += db(i, ia, ib);
+    });
+  };
+  // Operands not stretched along dim 0 ([V,3,C] * [V,1,C], the forward-mode tangents times an
+  // activation's slope) receive disjoint elements from each leading index: blocks of the output
+  // along dim 0 run in parallel, each in order. Otherwise one serial sweep.
+  const int64_t lead = plan.out.ndim > 0 ? plan.out.dims[0] : 1;
+  if (lead > 1 && (!ga_sum || plan.stride_a[0] != 0) && (!gb_sum || plan.stride_b[0] != 0)) {
+    const int64_t block = plan.n / lead;
+    ThreadPool::global().parallel_for(0, lead, std::max<int64_t>(1, kGrain / std::max<int64_t>(block, 1)),
+                                      [&](int64_t d0, int64_t d1) { sum_range(d0 * block, d1 * block); });
+    return;
+  }
+  sum_range(0, plan.n);
 }
 
 Var binary(const char* name, BinOp op, Var a, Var b) {

@@ -347,8 +347,19 @@ void expand_backward(Tape& t, const Node& n) {
     });
     return;
   }
-  // General stretch pattern: one serial sweep keeps the accumulation order fixed.
-  plan.for_each(0, plan.n, [&](int64_t i, int64_t ia, int64_t) { ga[ia] += g[i]; });
+  // General stretch pattern: each element of a sums its terms in output order. Unstretched
+  // along dim 0, blocks of the output along it are disjoint in a and run in parallel.
+  const auto sum_range = [&](int64_t lo, int64_t hi) {
+    plan.for_each(lo, hi, [&](int64_t i, int64_t ia, int64_t) { ga[ia] += g[i]; });
+  };
+  const int64_t lead = plan.out.ndim > 0 ? plan.out.dims[0] : 1;
+  if (lead > 1 && plan.stride_a[0] != 0) {
+    const int64_t block = plan.n / lead;
+    ThreadPool::global().parallel_for(0, lead, chunk_grain(block),
+                                      [&](int64_t d0, int64_t d1) { sum_range(d0 * block, d1 * block); });
+    return;
+  }
+  sum_range(0, plan.n);
 }
 
 }  // namespace

@@ -31,6 +31,8 @@ void add_binary(GradcheckRegistry& r, const std::string& name, std::function<Var
       {Shape{2, 3, 1}, Shape{1, 3, 5}},  // general
       {Shape{5, 3}, Shape{5, 1}},        // prefix: a per-row scalar (albedo x shading)
       {Shape{2, 1, 1}, Shape{2, 3, 4}},  // prefix first
+      {Shape{4, 3, 5}, Shape{4, 1, 5}},  // middle stretch: tangents times an activation's slope
+      {Shape{4, 1, 5}, Shape{4, 3, 1}},  // both stretch, neither along dim 0
   };
   for (const auto& [sa, sb] : pairs) {
     const std::string n = name + "/" + sa.str() + "x" + sb.str();

@@ -99,6 +99,7 @@ void register_shape_cases(GradcheckRegistry& r) {
   add_unary(r, "expand/middle", Shape{2, 1, 4}, [](Var x) { return expand(x, Shape{2, 3, 4}); });
   add_unary(r, "expand/scalar", Shape{}, [](Var x) { return expand(x, Shape{2, 3}); });
   add_unary(r, "expand/trailing", Shape{2, 3, 1}, [](Var x) { return expand(x, Shape{2, 3, 4}); });
+  add_unary(r, "expand/middle_of_three", Shape{3, 1, 2}, [](Var x) { return expand(x, Shape{3, 4, 2}); });
   add_unary(r, "expand/same", Shape{2, 3}, [](Var x) { return expand(x, Shape{2, 3}); });
 
   add_unary(r, "unsqueeze/1", Shape{2, 3}, [](Var x) { return unsqueeze(x, 1); });

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "autodiff/broadcast.h"
@@ -67,6 +68,47 @@ TEST(Broadcast, PerRowOperandMatchesSerialLoops) {
     for (int64_t r = 0; r < P; ++r) wrong += !close(vb.grad()[r], gb[size_t(r)], gb_scale[size_t(r)]);
     EXPECT_EQ(wrong, 0) << (div ? "div" : "mul");
   }
+}
+
+// [V, 3, C] * [V, 1, C] (the eikonal term's tangents times a ReLU's slope) and a product where
+// both operands stretch, neither along dim 0: the summed operands run in blocks along dim 0.
+TEST(Broadcast, OperandsUnstretchedAlongDimZeroMatchSerialLoops) {
+  const int64_t V = 3000, K = 3, C = 16;
+  const Tensor a = wave(Shape{V, K, C}, 0.37), b = wave(Shape{V, 1, C}, 0.11), seed = wave(Shape{V, K, C}, 0.05);
+  const Tensor c = wave(Shape{V, 1, C}, 0.23), d = wave(Shape{V, K, 1}, 0.19);
+  Tape t;
+  Var va = t.input(a), vb = t.input(b), vc = t.input(c), vd = t.input(d);
+  Var y = va * vb + vc * vd;
+  t.backward(y, seed.data());
+  std::vector<real> gb(size_t(V * C), 0), sb(size_t(V * C), 0), gc(size_t(V * C), 0), sc(size_t(V * C), 0),
+      gd(size_t(V * K), 0), sd(size_t(V * K), 0);
+  int64_t wrong = 0;
+  for (int64_t v = 0; v < V; ++v)
+    for (int64_t k = 0; k < K; ++k)
+      for (int64_t j = 0; j < C; ++j) {
+        const int64_t i = (v * K + k) * C + j, ib = v * C + j, id = v * K + k;
+        const real g = seed[i];
+        wrong += !close(y.data()[i], a[i] * b[ib] + c[ib] * d[id], std::fabs(a[i] * b[ib]) + std::fabs(c[ib] * d[id]));
+        wrong += !close(va.grad()[i], g * b[ib], std::fabs(g * b[ib]));
+        gb[size_t(ib)] += g * a[i];
+        sb[size_t(ib)] += std::fabs(g * a[i]);
+        gc[size_t(ib)] += g * d[id];
+        sc[size_t(ib)] += std::fabs(g * d[id]);
+        gd[size_t(id)] += g * c[ib];
+        sd[size_t(id)] += std::fabs(g * c[ib]);
+      }
+  for (int64_t i = 0; i < V * C; ++i) {
+    wrong += !close(vb.grad()[i], gb[size_t(i)], sb[size_t(i)]);
+    wrong += !close(vc.grad()[i], gc[size_t(i)], sc[size_t(i)]);
+  }
+  for (int64_t i = 0; i < V * K; ++i) wrong += !close(vd.grad()[i], gd[size_t(i)], sd[size_t(i)]);
+  EXPECT_EQ(wrong, 0);
+  // Twice on the same tape's inputs: the same bits.
+  Tape t2;
+  Var wa = t2.input(a), wb = t2.input(b), wc = t2.input(c), wd = t2.input(d);
+  t2.backward(wa * wb + wc * wd, seed.data());
+  EXPECT_EQ(std::memcmp(wb.grad(), vb.grad(), sizeof(real) * size_t(V * C)), 0);
+  EXPECT_EQ(std::memcmp(wd.grad(), vd.grad(), sizeof(real) * size_t(V * K)), 0);
 }
 
 TEST(Broadcast, ExpandOfTrailingOnesSumsEachRunInOrder) {
