@@ -115,20 +115,27 @@ real* Tape::grad_for_overwrite(int32_t id, bool& fresh) {
   return n.grad;
 }
 
+namespace {
+
+// Images' gradients run to megabytes: one thread's memset of them left the other cores idle.
+// Out of line, so that grad_of's common path (small or already allocated) stays short.
+[[gnu::noinline]] void zero_fill_on_pool(real* g, int64_t n) {
+  ThreadPool::global().parallel_for(0, n, int64_t(1) << 16, [g](int64_t b, int64_t e) {
+    std::memset(g + b, 0, sizeof(real) * static_cast<size_t>(e - b));
+  });
+}
+
+}  // namespace
+
 real* Tape::grad_of(int32_t id) {
   bool fresh = false;
   real* g = grad_for_overwrite(id, fresh);
   if (!fresh) return g;
-  // Images' gradients run to megabytes: one thread's memset of them left the other cores idle.
   const int64_t n = node(id).numel();
-  constexpr int64_t kParallelFill = int64_t(1) << 17;  // elements
-  if (n < kParallelFill) {
+  if (n < (int64_t(1) << 17)) [[likely]]
     std::memset(g, 0, sizeof(real) * static_cast<size_t>(n));
-  } else {
-    ThreadPool::global().parallel_for(0, n, kParallelFill / 2, [g](int64_t b, int64_t e) {
-      std::memset(g + b, 0, sizeof(real) * static_cast<size_t>(e - b));
-    });
-  }
+  else
+    zero_fill_on_pool(g, n);
   return g;
 }
 
