@@ -6,6 +6,7 @@
 pony_core_add_library(eval
   SOURCES eval_types.cpp mesh_camera.cpp mask_iou.cpp keypoint_transfer.cpp keypoint_regressor.cpp
           motion_metrics.cpp azimuth.cpp metrics_json.cpp motion_chamfer.cpp motion_strength.cpp
+          angle_stats.cpp
   DEPS pony_data
   PUBLIC_LIBS embree Eigen3::Eigen opencv_core opencv_imgproc opencv_video
   PRIVATE_LIBS nlohmann_json::nlohmann_json)

@@ -285,6 +285,9 @@ MotionEvalResult evaluate_motion(train::PonymationModel& model, int64_t iter, co
   r.mcd_static = motion_chamfer(r.sets.static_pose, r.sets.truth, "mcd_static");
   r.mcd_random = motion_chamfer(r.sets.random, r.sets.truth, "mcd_random");
   r.mcd_recon = motion_chamfer(r.sets.recon, r.sets.truth, "mcd_recon");
+  std::vector<Tensor> recon_angles;
+  for (const MotionWindow& w : windows) recon_angles.push_back(w.recon_angles);
+  r.recon_angles = angle_stats(recon_angles);
 
   // Motion strength on the mean shape.
   const MeanShape mean = mean_shape(model, iter, T);
@@ -329,6 +332,13 @@ std::string add_motion_metrics(const std::string& metrics_json, const MotionEval
                         {"static", {{"chamfer", chamfer_json(r.mcd_static)}, {"strength", strength_json(r.strength_static)}}},
                         {"random", {{"chamfer", chamfer_json(r.mcd_random)}, {"strength", strength_json(r.strength_random)}}},
                         {"recon", {{"chamfer", chamfer_json(r.mcd_recon)}, {"strength", strength_json(r.strength_recon)}}}};
+  const auto group = [](const AngleGroupStats& g) {
+    return nlohmann::json{{"std_deg", g.std_deg}, {"mean_abs_deg", g.mean_abs_deg}};
+  };
+  const AngleStats& a = r.recon_angles;
+  j["recon_angles"] = {{"body", group(a.body)},         {"leg_top", group(a.leg_top)},
+                       {"leg_middle", group(a.leg_middle)}, {"leg_foot", group(a.leg_foot)},
+                       {"sequences", a.sequences},      {"frames", a.frames}};
   nlohmann::json& d = j["definitions"];
   if (!d.is_object()) d = nlohmann::json::object();
   d["mcd"] =
@@ -338,6 +348,10 @@ std::string add_motion_metrics(const std::string& metrics_json, const MotionEval
   d["mcd_static"] = "mcd of the rest pose (all angles zero) held for the whole window";
   d["mcd_random"] = "mcd of angles uniform within the angle constraints, independently per frame";
   d["mcd_recon"] = "mcd of the stage-1 reconstructions of the test windows (one sequence per window)";
+  d["recon_angles"] =
+      "the stage-1 reconstructions' bone angles per group (8 body bones; the 4 legs' top, middle and foot bones), "
+      "per Euler axis x, y, z (x is a leg's sagittal swing): std_deg, the standard deviation over a window's frames, "
+      "and mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the windows";
   d["motion_strength"] =
       "mean of the top 5% DIS optical-flow magnitudes between consecutive frames, px at 256x256, of sampled motion "
       "on the mean shape rendered from a fixed predicted camera";

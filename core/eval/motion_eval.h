@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "core/eval/angle_stats.h"
 #include "core/eval/eval_types.h"
 #include "core/eval/keypoint_regressor.h"
 #include "core/eval/motion_chamfer.h"
@@ -74,6 +75,7 @@ struct MotionSets {
 struct MotionEvalResult {
   ChamferResult mcd, mcd_static, mcd_random, mcd_recon;
   MotionStrengthResult strength, strength_static, strength_random, strength_recon;
+  AngleStats recon_angles;  // how much the stage-1 reconstructions' bones move, per group
   int frames = 0, windows = 0, samples = 0, train_frames = 0, render_size = 0;
   MotionSets sets;
 };

@@ -106,6 +106,9 @@ TEST_F(MotionEval, WholePathGivesFiniteValuesAndCounts) {
   }
   EXPECT_EQ(r.mcd.generated, 6);
   EXPECT_EQ(r.mcd_recon.generated, 2);
+  // The reconstructions' angle statistics cover the same windows.
+  EXPECT_EQ(r.recon_angles.sequences, 2);
+  EXPECT_EQ(r.recon_angles.frames, 12);
   for (const MotionStrengthResult* s : {&r.strength, &r.strength_static, &r.strength_random, &r.strength_recon}) {
     EXPECT_TRUE(finite_nonnegative(s->strength));
     EXPECT_EQ(s->sequences, 2);
@@ -134,6 +137,9 @@ TEST_F(MotionEval, WholePathGivesFiniteValuesAndCounts) {
     EXPECT_TRUE(j.at("definitions").contains(key) || std::string(key).rfind("motion_strength_", 0) == 0) << key;
   }
   EXPECT_DOUBLE_EQ(j.at("mcd").get<double>(), r.mcd.mcd);
+  ASSERT_TRUE(j.contains("recon_angles") && j.at("definitions").contains("recon_angles"));
+  EXPECT_DOUBLE_EQ(j.at("recon_angles").at("leg_top").at("std_deg").at(0).get<double>(), r.recon_angles.leg_top.std_deg[0]);
+  EXPECT_EQ(j.at("recon_angles").at("sequences").get<int>(), 2);
   EXPECT_EQ(j.at("motion_counts").at("samples").get<int>(), 6);
   EXPECT_EQ(j.at("motion_counts").at("seed").get<int>(), 11);
 }

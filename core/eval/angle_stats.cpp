@@ -1,0 +1,76 @@
+// angle_stats.cpp: per-group articulation statistics (angle_stats.h).
+#include "core/eval/angle_stats.h"
+
+#include <cmath>
+
+#include "autodiff/error.h"
+#include "render/skeleton.h"
+
+namespace pony::eval {
+
+namespace {
+
+constexpr double kDeg = 180.0 / 3.14159265358979323846;
+
+// Adds sequence s's per-axis statistics of `bones` into g (divided by the count at the end).
+void accumulate(const Tensor& s, int64_t T, const std::vector<int>& bones, AngleGroupStats& g) {
+  for (int b : bones)
+    for (int axis = 0; axis < 3; ++axis) {
+      double sum = 0, sum_abs = 0;
+      for (int64_t t = 0; t < T; ++t) {
+        const double a = double(s[(t * kNumBones + b) * 3 + axis]);
+        sum += a;
+        sum_abs += std::fabs(a);
+      }
+      const double mean = sum / double(T);
+      double var = 0;
+      for (int64_t t = 0; t < T; ++t) {
+        const double d = double(s[(t * kNumBones + b) * 3 + axis]) - mean;
+        var += d * d;
+      }
+      g.std_deg[size_t(axis)] += std::sqrt(var / double(T)) * kDeg;
+      g.mean_abs_deg[size_t(axis)] += sum_abs / double(T) * kDeg;
+    }
+}
+
+void divide(AngleGroupStats& g, double n) {
+  for (int axis = 0; axis < 3; ++axis) {
+    g.std_deg[size_t(axis)] /= n;
+    g.mean_abs_deg[size_t(axis)] /= n;
+  }
+}
+
+}  // namespace
+
+AngleStats angle_stats(const std::vector<Tensor>& sequences) {
+  PONY_CHECK(!sequences.empty(), "angle_stats: no sequences");
+  std::vector<int> body, top, middle, foot;
+  for (int b = 0; b < 8; ++b) body.push_back(b);
+  for (int q = 0; q < 4; ++q) {
+    foot.push_back(8 + 3 * q);
+    middle.push_back(9 + 3 * q);
+    top.push_back(10 + 3 * q);
+  }
+  AngleStats r;
+  for (size_t i = 0; i < sequences.size(); ++i) {
+    const Tensor& s = sequences[i];
+    const Shape& sh = s.shape();
+    PONY_CHECK(sh.ndim == 3 && sh[0] >= 2 && sh[1] == kNumBones && sh[2] == 3, "angle_stats: sequence ", i, " is ",
+               sh.str(), ", expected [T >= 2, ", kNumBones, ", 3]");
+    for (int64_t k = 0; k < s.numel(); ++k)
+      PONY_CHECK(std::isfinite(double(s[k])), "angle_stats: sequence ", i, " has a non-finite angle at element ", k);
+    accumulate(s, sh[0], body, r.body);
+    accumulate(s, sh[0], top, r.leg_top);
+    accumulate(s, sh[0], middle, r.leg_middle);
+    accumulate(s, sh[0], foot, r.leg_foot);
+    r.frames += int(sh[0]);
+  }
+  r.sequences = int(sequences.size());
+  divide(r.body, double(body.size()) * r.sequences);
+  divide(r.leg_top, double(top.size()) * r.sequences);
+  divide(r.leg_middle, double(middle.size()) * r.sequences);
+  divide(r.leg_foot, double(foot.size()) * r.sequences);
+  return r;
+}
+
+}  // namespace pony::eval

@@ -1,0 +1,68 @@
+// test_angle_stats.cpp: angle_stats on hand-made articulation sequences whose statistics are known
+// in closed form (a sinusoidal leg swing, a constant body bend), and its errors.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "autodiff/error.h"
+#include "core/eval/angle_stats.h"
+
+using namespace pony;
+using namespace pony::eval;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// T frames: every leg's top bone swings in x as A sin(2 pi t / T) (a whole number of periods:
+// standard deviation A / sqrt(2), mean |.| 2A / pi in the limit); body bone 3 is bent by a
+// constant c in z; all else 0.
+Tensor swing(int64_t T, double A, double c) {
+  Tensor s(Shape{T, 20, 3});
+  for (int64_t t = 0; t < T; ++t) {
+    for (int q = 0; q < 4; ++q) s[(t * 20 + 10 + 3 * q) * 3 + 0] = real(A * std::sin(2 * kPi * double(t) / double(T)));
+    s[(t * 20 + 3) * 3 + 2] = real(c);
+  }
+  return s;
+}
+
+TEST(AngleStats, SwingAndConstantBendHaveTheirClosedForms) {
+  const double A = 0.5, c = 0.2, deg = 180 / kPi;
+  const AngleStats r = angle_stats({swing(400, A, c), swing(400, A, c)});
+  EXPECT_EQ(r.sequences, 2);
+  EXPECT_EQ(r.frames, 800);
+  EXPECT_NEAR(r.leg_top.std_deg[0], A / std::sqrt(2.0) * deg, 1e-3);
+  EXPECT_NEAR(r.leg_top.mean_abs_deg[0], 2 * A / kPi * deg, 1e-2);
+  EXPECT_EQ(r.leg_top.std_deg[1], 0);
+  EXPECT_EQ(r.leg_middle.std_deg[0], 0);
+  EXPECT_EQ(r.leg_foot.mean_abs_deg[0], 0);
+  // One bone of eight bent by c, never moving.
+  EXPECT_NEAR(r.body.mean_abs_deg[2], c * deg / 8, 1e-4);
+  EXPECT_NEAR(r.body.std_deg[2], 0, 1e-4);
+  EXPECT_EQ(r.body.std_deg[0], 0);
+}
+
+TEST(AngleStats, AveragesOverSequences) {
+  // A still sequence beside a swinging one halves the swing's statistics.
+  const AngleStats r = angle_stats({swing(400, 0.5, 0), swing(400, 0, 0)});
+  const AngleStats one = angle_stats({swing(400, 0.5, 0)});
+  EXPECT_NEAR(r.leg_top.std_deg[0], one.leg_top.std_deg[0] / 2, 1e-9);
+}
+
+TEST(AngleStats, BadSequencesAreNamed) {
+  EXPECT_THROW(angle_stats({}), Error);
+  try {
+    angle_stats({swing(8, 0.1, 0), Tensor(Shape{8, 19, 3})});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("sequence 1"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(angle_stats({Tensor(Shape{1, 20, 3})}), Error);  // one frame has no motion to measure
+  Tensor nan = swing(8, 0.1, 0);
+  nan[5] = std::numeric_limits<real>::quiet_NaN();
+  EXPECT_THROW(angle_stats({nan}), Error);
+}
+
+}  // namespace
