@@ -13,6 +13,18 @@
 
 PONY_NS_BEGIN
 
+namespace {
+
+// first = min(first, i), from any thread: the parallel checks report the lowest bad index, as a
+// serial scan would.
+void lower_to(std::atomic<int64_t>& first, int64_t i) {
+  int64_t seen = first.load();
+  while (i < seen && !first.compare_exchange_weak(seen, i)) {
+  }
+}
+
+}  // namespace
+
 void check_pixel_list(const char* op, const PixelList& pl) {
   const std::vector<int64_t>& off = pl.view_offsets;
   PONY_CHECK(pl.views >= 0 && int64_t(off.size()) == pl.views + 1 && off.front() == 0 && off.back() == pl.size(), op,
@@ -28,9 +40,7 @@ void check_pixel_list(const char* op, const PixelList& pl) {
     for (int64_t v = v0; v < v1; ++v)
       for (int64_t i = off[size_t(v)]; i < off[size_t(v) + 1]; ++i)
         if (ix[i] < v * HW || ix[i] >= (v + 1) * HW || (i > off[size_t(v)] && ix[i] <= ix[i - 1])) {
-          int64_t seen = first.load();
-          while (i < seen && !first.compare_exchange_weak(seen, i)) {
-          }
+          lower_to(first, i);
           break;
         }
   });
@@ -77,9 +87,7 @@ int64_t first_bad_face_row(const real* rast, const Rows& rows, int64_t nrows, in
   ThreadPool::global().parallel_for(0, nrows, 4 * kRowGrain, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i)
       if (rast_face(rast + rows.pixel(i) * 4) >= F) {
-        int64_t seen = first.load();
-        while (i < seen && !first.compare_exchange_weak(seen, i)) {
-        }
+        lower_to(first, i);
         return;
       }
   });
