@@ -1,7 +1,11 @@
 // angle_stats.cpp: per-group articulation statistics (angle_stats.h).
 #include "core/eval/angle_stats.h"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
+
+#include <nlohmann/json.hpp>
 
 #include "autodiff/error.h"
 #include "render/skeleton.h"
@@ -71,6 +75,38 @@ AngleStats angle_stats(const std::vector<Tensor>& sequences) {
   divide(r.leg_middle, double(middle.size()) * r.sequences);
   divide(r.leg_foot, double(foot.size()) * r.sequences);
   return r;
+}
+
+std::optional<AngleStats> prediction_angle_stats(const std::vector<FramePrediction>& predictions) {
+  std::map<std::string, std::vector<const FramePrediction*>> by_sequence;
+  for (const FramePrediction& p : predictions) {
+    if (p.angles.empty()) return std::nullopt;
+    PONY_CHECK(p.angles.size() == size_t(kNumBones) * 3, "prediction_angle_stats: ", p.sequence, " frame ", p.frame,
+               " has ", p.angles.size(), " angles, expected ", kNumBones, " x 3");
+    by_sequence[p.sequence].push_back(&p);
+  }
+  std::vector<Tensor> sequences;
+  for (auto& [name, frames] : by_sequence) {
+    if (frames.size() < 2) continue;
+    std::stable_sort(frames.begin(), frames.end(),
+                     [](const FramePrediction* a, const FramePrediction* b) { return a->frame < b->frame; });
+    Tensor s(Shape{int64_t(frames.size()), kNumBones, 3});
+    for (size_t t = 0; t < frames.size(); ++t)
+      std::copy(frames[t]->angles.begin(), frames[t]->angles.end(), s.data() + int64_t(t) * kNumBones * 3);
+    sequences.push_back(std::move(s));
+  }
+  if (sequences.empty()) return std::nullopt;
+  return angle_stats(sequences);
+}
+
+std::string angle_stats_json(const AngleStats& a) {
+  const auto group = [](const AngleGroupStats& g) {
+    return nlohmann::json{{"std_deg", g.std_deg}, {"mean_abs_deg", g.mean_abs_deg}};
+  };
+  const nlohmann::json j = {{"body", group(a.body)},         {"leg_top", group(a.leg_top)},
+                            {"leg_middle", group(a.leg_middle)}, {"leg_foot", group(a.leg_foot)},
+                            {"sequences", a.sequences},      {"frames", a.frames}};
+  return j.dump();
 }
 
 }  // namespace pony::eval

@@ -8,9 +8,12 @@
 // body). Axis 0 (x) is the leg's sagittal swing (REFERENCE.md section 6.3).
 #pragma once
 #include <array>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "autodiff/tensor.h"
+#include "core/eval/eval_types.h"
 
 namespace pony::eval {
 
@@ -27,5 +30,15 @@ struct AngleStats {
 // Throws pony::Error when there is no sequence, or one is not [T, 20, 3] with T >= 2 or holds
 // a non-finite angle (naming the sequence).
 AngleStats angle_stats(const std::vector<Tensor>& sequences);
+
+// The same over per-frame predictions, one sequence per sequence name (frames in frame order);
+// nullopt when a prediction has no angles (articulation off) or no sequence has two frames.
+// Sequences of one frame are left out. Throws pony::Error as angle_stats, or naming the frame
+// whose angles are not 20 x 3.
+std::optional<AngleStats> prediction_angle_stats(const std::vector<FramePrediction>& predictions);
+
+// {"body", "leg_top", "leg_middle", "leg_foot": {"std_deg": [x, y, z], "mean_abs_deg": [...]},
+// "sequences", "frames"} as JSON text (metrics.json's recon_angles and angles).
+std::string angle_stats_json(const AngleStats& stats);
 
 }  // namespace pony::eval

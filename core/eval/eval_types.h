@@ -28,6 +28,7 @@ struct FramePrediction {
   cv::Mat mask;                     // optional CV_8UC1 image_size^2 coverage mask (255 = covered)
   std::vector<float> joints_cam;    // [J,3] posed bone joints (or bone midpoints)
   double azimuth_deg = 0;           // predicted camera yaw around the animal (azimuth.h)
+  std::vector<float> angles;        // [20,3] bone angles in radians; empty while articulation is off
 };
 
 struct FrameTruth {

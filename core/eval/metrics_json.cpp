@@ -21,6 +21,7 @@ EvalReport evaluate(const std::vector<FramePrediction>& train_predictions, const
   r.mask = mean_mask_iou(test, truths, options.mask);
   r.pck = keypoint_transfer_pck(test, truths, options.pck);
   r.azimuth = azimuth_error(test, truths);
+  r.angles = prediction_angle_stats(test);
   if (!train_predictions.empty()) {
     const std::vector<FramePrediction> train = align_predictions(train_predictions, train_truths);
     r.train_frames = int(train_truths.size());
@@ -94,6 +95,7 @@ std::string metrics_to_json(const EvalReport& r) {
     per[data::kKeypointNames[size_t(k)]] = value(r.pck.has_value(), r.pck ? r.pck->per_keypoint[size_t(k)] : 0);
   j["pck_per_keypoint"] = per;
   j["per_sequence"] = per_sequence_json(r);
+  j["angles"] = r.angles ? json::parse(angle_stats_json(*r.angles)) : json(nullptr);
   j["definitions"] = {
       {"mask_iou", "mean over frames of IoU(rendered > 229, ground-truth mask > 229)"},
       {"pck", "keypoint transfer, nearest visible source vertex (Embree) projected in the target; error / max side of "
@@ -103,7 +105,11 @@ std::string metrics_to_json(const EvalReport& r) {
                          "counts.velocity_min_displacement image sizes skipped"},
       {"kp3d_error", "mean keypoint distance after Umeyama similarity alignment of the mapped 3D joints, in body "
                      "lengths (median |nose - root_of_tail| of the sequence)"},
-      {"azimuth_error_deg", "mean |predicted - ground-truth camera yaw around the animal|, wrapped to [0, 180]"}};
+      {"azimuth_error_deg", "mean |predicted - ground-truth camera yaw around the animal|, wrapped to [0, 180]"},
+      {"angles", "the predicted bone angles per group (8 body bones; the 4 legs' top, middle and foot bones) and Euler "
+                 "axis (x is a leg's sagittal swing): std_deg, the standard deviation over a sequence's frames, and "
+                 "mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the sequences; null "
+                 "while articulation is off"}};
   return j.dump(2) + "\n";
 }
 

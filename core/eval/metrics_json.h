@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "core/eval/angle_stats.h"
 #include "core/eval/azimuth.h"
 #include "core/eval/eval_types.h"
 #include "core/eval/keypoint_transfer.h"
@@ -38,6 +39,7 @@ struct EvalReport {
   std::optional<VelocityResult> velocity;
   std::optional<Kp3dResult> kp3d;
   std::optional<AzimuthResult> azimuth;
+  std::optional<AngleStats> angles;  // the test predictions' bone angles per sequence (angle_stats.h)
   int frames = 0, train_frames = 0;
   std::vector<std::string> sequences;  // per evaluated frame, the truths' order (per_sequence)
 };

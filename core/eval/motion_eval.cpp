@@ -332,13 +332,7 @@ std::string add_motion_metrics(const std::string& metrics_json, const MotionEval
                         {"static", {{"chamfer", chamfer_json(r.mcd_static)}, {"strength", strength_json(r.strength_static)}}},
                         {"random", {{"chamfer", chamfer_json(r.mcd_random)}, {"strength", strength_json(r.strength_random)}}},
                         {"recon", {{"chamfer", chamfer_json(r.mcd_recon)}, {"strength", strength_json(r.strength_recon)}}}};
-  const auto group = [](const AngleGroupStats& g) {
-    return nlohmann::json{{"std_deg", g.std_deg}, {"mean_abs_deg", g.mean_abs_deg}};
-  };
-  const AngleStats& a = r.recon_angles;
-  j["recon_angles"] = {{"body", group(a.body)},         {"leg_top", group(a.leg_top)},
-                       {"leg_middle", group(a.leg_middle)}, {"leg_foot", group(a.leg_foot)},
-                       {"sequences", a.sequences},      {"frames", a.frames}};
+  j["recon_angles"] = nlohmann::json::parse(angle_stats_json(r.recon_angles));
   nlohmann::json& d = j["definitions"];
   if (!d.is_object()) d = nlohmann::json::object();
   d["mcd"] =

@@ -109,6 +109,7 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
     const Reconstruction r = model.reconstruct(tape, fb, iter, false);
     const Tensor posed = r.meshes.posed.value(), w2c = r.viewpoint.w2c.value(), mask = r.render.mask.value();
     const Tensor bones = r.meshes.bones.value();
+    const Tensor angles = r.meshes.angles.valid() ? r.meshes.angles.value() : Tensor();
     const int64_t V = posed.shape()[1], J = bones.shape()[1];
     for (size_t k = 0; k < count; ++k) {
       const data::Clip& c = clips[k];
@@ -144,6 +145,10 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
         t[i] = double(m[i * 4 + 3]);
       }
       p.azimuth_deg = eval::azimuth_from_object_pose(R, t);
+      if (angles.numel() > 0) {
+        const int64_t per = angles.numel() / angles.shape()[0];
+        p.angles.assign(angles.data() + int64_t(k) * per, angles.data() + int64_t(k + 1) * per);
+      }
       out.push_back(std::move(p));
     }
   }

@@ -8,6 +8,9 @@
 
 #include "autodiff/error.h"
 #include "core/eval/angle_stats.h"
+#include "core/eval/metrics_json.h"
+
+#include <nlohmann/json.hpp>
 
 using namespace pony;
 using namespace pony::eval;
@@ -63,6 +66,44 @@ TEST(AngleStats, BadSequencesAreNamed) {
   Tensor nan = swing(8, 0.1, 0);
   nan[5] = std::numeric_limits<real>::quiet_NaN();
   EXPECT_THROW(angle_stats({nan}), Error);
+}
+
+// A frame's prediction whose top leg bones are at `x` radians in x.
+FramePrediction frame_at(const std::string& sequence, int64_t frame, double x) {
+  FramePrediction p;
+  p.sequence = sequence;
+  p.frame = frame;
+  p.angles.assign(60, 0.f);
+  for (int q = 0; q < 4; ++q) p.angles[size_t(10 + 3 * q) * 3] = float(x);
+  return p;
+}
+
+TEST(AngleStats, PredictionsAreGroupedBySequenceInFrameOrder) {
+  // "a": frames given out of order, x = 0, 0.2, 0, 0.2 by frame (std 0.1 rad); "b": x constant;
+  // "c": a single frame, left out.
+  const std::vector<FramePrediction> p = {frame_at("a", 3, 0.2), frame_at("b", 0, 0.3), frame_at("a", 0, 0.0),
+                                          frame_at("c", 0, 1.0), frame_at("a", 2, 0.0), frame_at("b", 1, 0.3),
+                                          frame_at("a", 1, 0.2)};
+  const std::optional<AngleStats> r = prediction_angle_stats(p);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->sequences, 2);
+  EXPECT_EQ(r->frames, 6);
+  const double deg = 180 / kPi;
+  EXPECT_NEAR(r->leg_top.std_deg[0], 0.1 * deg / 2, 1e-4);            // (0.1 + 0) / 2 sequences
+  EXPECT_NEAR(r->leg_top.mean_abs_deg[0], (0.1 + 0.3) * deg / 2, 1e-4);
+  // metrics.json carries them; without angles (articulation off) the key is null.
+  EvalReport report;
+  report.angles = r;
+  const nlohmann::json j = nlohmann::json::parse(metrics_to_json(report));
+  EXPECT_NEAR(j.at("angles").at("leg_top").at("std_deg").at(0).get<double>(), r->leg_top.std_deg[0], 1e-12);
+  EXPECT_TRUE(j.at("definitions").contains("angles"));
+  std::vector<FramePrediction> off = p;
+  off[2].angles.clear();
+  EXPECT_FALSE(prediction_angle_stats(off).has_value());
+  EXPECT_TRUE(nlohmann::json::parse(metrics_to_json(EvalReport{})).at("angles").is_null());
+  std::vector<FramePrediction> bad = p;
+  bad[1].angles.resize(59);
+  EXPECT_THROW(prediction_angle_stats(bad), Error);
 }
 
 }  // namespace
