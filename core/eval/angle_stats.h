@@ -1,7 +1,8 @@
 // angle_stats.h: how much articulation sequences move, per bone group and axis: for each bone,
 // the standard deviation of its angle over a sequence's frames and its mean absolute value,
 // averaged over the group's bones and over the sequences; in degrees. It answers "are the
-// predicted leg angles near zero?" for the stage-1 reconstructions of `pony eval --motion`.
+// predicted leg angles near zero?": `pony eval` reports it for the test predictions (angles),
+// and `--motion` for the stage-1 reconstructions of its windows (recon_angles).
 //
 // Sequences are [T, 20, 3] Euler angles in radians (render/skeleton.h): body bones 0-7, then the
 // four legs, three bones each, foot bone first (8 + 3q), middle (9 + 3q), top (10 + 3q, at the
