@@ -48,15 +48,14 @@ struct BroadcastPlan {
       case kSuffixA: for (int64_t i = begin; i < end; ++i) f(i, i % na, i); return;
       case kSuffixB: for (int64_t i = begin; i < end; ++i) f(i, i, i % nb); return;
       case kPrefixA:
-      case kPrefixB: {
-        int64_t row = begin / inner, col = begin % inner;  // no division per element
-        for (int64_t i = begin; i < end; ++i) {
-          if (kind == kPrefixA) f(i, row, i);
-          else f(i, i, row);
-          if (++col == inner) col = 0, ++row;
+      case kPrefixB:
+        // A run of `inner` elements per row of the small operand: one division per row.
+        for (int64_t i = begin; i < end;) {
+          const int64_t row = i / inner, stop = std::min(end, (row + 1) * inner);
+          if (kind == kPrefixA) for (; i < stop; ++i) f(i, row, i);
+          else for (; i < stop; ++i) f(i, i, row);
         }
         return;
-      }
       case kGeneral: break;
     }
     // The odometer advances a row of the last dim at a time; inside a row both offsets move by

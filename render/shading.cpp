@@ -44,14 +44,8 @@ inline void cross_vjp(const real* e1, const real* e2, const real* gc, const int3
     gp[f[0] * 3 + k] -= g1[k] + g2[k];
   }
 }
-// y = x / |x|: g_x = (g - y <y, g>) / |x|.
-inline void normalize_vjp(const real* y, real len, const real* g, real* gx) {
-  const real d = dot3(y, g);
-  for (int k = 0; k < 3; ++k) gx[k] = (g[k] - y[k] * d) / len;
-}
-
-// The same with 1 / |x| given (the per-pixel shading keeps inverse lengths: one divide each).
-inline void normalize_vjp_inv(const real* y, real inv_len, const real* g, real* gx) {
+// y = x / |x|: g_x = (g - y <y, g>) / |x|, with 1 / |x| given (one divide per vector).
+inline void normalize_vjp(const real* y, real inv_len, const real* g, real* gx) {
   const real d = dot3(y, g);
   for (int k = 0; k < 3; ++k) gx[k] = (g[k] - y[k] * d) * inv_len;
 }
@@ -91,7 +85,7 @@ void face_normals_backward(Tape& t, const Node& n) {
         const real len = std::sqrt(dot3(c, c));
         if (!(len > 0)) continue;
         const real* y = n.value + (view * a.F + f) * 3;
-        normalize_vjp(y, len, n.grad + (view * a.F + f) * 3, gc);
+        normalize_vjp(y, real(1) / len, n.grad + (view * a.F + f) * 3, gc);
         cross_vjp(e1, e2, gc, fv, gv);
       }
     }
@@ -119,7 +113,7 @@ void vertex_normals_backward(Tape& t, const Node& n) {
         const real* s = a.sums + (view * a.V + i) * 3;
         const real len = std::sqrt(dot3(s, s));
         if (len > 0)
-          normalize_vjp(n.value + (view * a.V + i) * 3, len, n.grad + (view * a.V + i) * 3, &gs[size_t(i) * 3]);
+          normalize_vjp(n.value + (view * a.V + i) * 3, real(1) / len, n.grad + (view * a.V + i) * 3, &gs[size_t(i) * 3]);
         else
           gs[size_t(i) * 3] = gs[size_t(i) * 3 + 1] = gs[size_t(i) * 3 + 2] = 0;
       }
@@ -211,7 +205,7 @@ void shade_backward(Tape& t, const Node& n) {
         if (g_light)
           for (int k = 0; k < 3; ++k) g_light[view * 5 + k] += gl * e.nc[k];
         real gnc[3] = {gl * L[0], gl * L[1], gl * L[2]}, gmc[3];
-        normalize_vjp_inv(e.nc, e.mc_inv, gnc, gmc);
+        normalize_vjp(e.nc, e.mc_inv, gnc, gmc);
         if (g_R)
           for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) g_R[view * 9 + r * 3 + c] += gmc[r] * e.m[c];
@@ -232,14 +226,14 @@ void shade_backward(Tape& t, const Node& n) {
         }
         real tmp[3];
         if (g_ng) {
-          normalize_vjp_inv(e.ng, e.ng_inv, gng, tmp);
+          normalize_vjp(e.ng, e.ng_inv, gng, tmp);
           for (int k = 0; k < 3; ++k) g_ng[i * 3 + k] += tmp[k];
         }
         if (g_ns) {
-          normalize_vjp_inv(e.ns, e.ns_inv, gns, tmp);
+          normalize_vjp(e.ns, e.ns_inv, gns, tmp);
           for (int k = 0; k < 3; ++k) g_ns[i * 3 + k] += tmp[k];
         }
-        normalize_vjp_inv(e.v, e.v_inv, gv, tmp);
+        normalize_vjp(e.v, e.v_inv, gv, tmp);
         for (int k = 0; k < 3; ++k) {
           if (g_pos) g_pos[i * 3 + k] -= tmp[k];
           if (g_cam) g_cam[view * 3 + k] += tmp[k];
