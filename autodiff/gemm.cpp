@@ -13,8 +13,10 @@
 // once (by the pool, into the caller's buffer); a short C, or a deep product whose packed B would
 // not fit in L2, into units of up to 64 or 128 columns, each packing its own operands. Threads
 // claim units from a counter, so a thread the OS has descheduled does not hold the product up.
+// Deep products with a small C (weight gradients) are cut along K instead (run_segments).
 // Each element of C is summed in the same order whoever computes it: the bits do not depend on
-// PONY_THREADS or on timing.
+// PONY_THREADS or on timing. An optional epilogue (gemm.h) runs on each block of C as it becomes
+// final, on the thread that computed it.
 //
 // double (gradient checks) and machines without AVX-512: Eigen's single-threaded GEMM per block.
 #define EIGEN_DONT_PARALLELIZE
@@ -266,9 +268,10 @@ struct Buffer {
 };
 
 // Per thread: a packed A micro-panel, a packed B block, and (for the caller of a parallel
-// product) all of B packed, which the workers read while the caller waits in the product.
+// product) all of B packed, which the workers read while the caller waits in the product, and
+// the partial products of a K-split product.
 struct PackBuffers {
-  Buffer a, b, shared_b;
+  Buffer a, b, shared_b, partial;
 };
 
 PackBuffers& pack_buffers() {
@@ -283,7 +286,16 @@ struct Problem {
   int64_t M, N, K;
   float alpha, beta;
   int64_t kstep;  // depth of the K blocks
+  const GemmEpilogue* epilogue = nullptr;
+  bool transposed = false;  // the problem is C^T = B^T A^T: its rows are the caller's columns
 };
+
+// The caller's epilogue on rows [m0, m1) and columns [n0, n1) of the problem.
+inline void finish_block(const Problem& p, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
+  if (!p.epilogue) return;
+  if (p.transposed) (*p.epilogue)(n0, n1, m0, m1);
+  else (*p.epilogue)(m0, m1, n0, n1);
+}
 
 // Equal K blocks (512 -> 2 x 256 rather than 384 + 128) keep every pass efficient.
 int64_t k_step(int64_t K) {
@@ -307,6 +319,7 @@ void run_panels(const Problem& p, const float* bp, float* ap, int64_t m0, int64_
       const float* b = bp ? bp + (jr / NR) * kc * NR : bdirect + jr;
       kern(kc, ap, b, p.b.rs, crow + (jc + jr) * p.csc, p.rsc, p.csc, nr, p.alpha, beta);
     }
+    if (pc + kc == p.K) finish_block(p, ic, ic + mr, jc, jc + nc);
   }
 }
 
@@ -342,12 +355,13 @@ void run_rows(const Problem& p, const float* shared, int64_t npad, int64_t m0, i
 }
 
 Problem make_problem(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
-                     int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc) {
+                     int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc,
+                     const GemmEpilogue* epilogue) {
   Problem p{{A, trans_a ? 1 : lda, trans_a ? lda : 1}, {B, trans_b ? 1 : ldb, trans_b ? ldb : 1}, C, ldc, 1, M, N,
-            K, alpha, beta, k_step(K)};
+            K, alpha, beta, k_step(K), epilogue, false};
   if (N < NR && M > N) {
     // C^T = B^T A^T: the long dimension becomes the vector one.
-    p = Problem{{B, p.b.cs, p.b.rs}, {A, p.a.cs, p.a.rs}, C, 1, ldc, N, M, K, alpha, beta, p.kstep};
+    p = Problem{{B, p.b.cs, p.b.rs}, {A, p.a.cs, p.a.rs}, C, 1, ldc, N, M, K, alpha, beta, p.kstep, epilogue, true};
   }
   return p;
 }
@@ -371,11 +385,77 @@ struct Split {
   int64_t first(int64_t u) const { return tiles * u / count; }
 };
 
+// Deep products with a small C (weight gradients: C is [out, in], K the batch of points) are cut
+// along K into segments. Split by rows or columns instead, every thread would read all of the
+// operand the split does not cut, several MB from L3 for a 256 x 4096 x 256 product; cut along K,
+// each thread reads only its share of both. Segment s > 0 goes to a partial product, and
+// C = (segment 0 with alpha, beta) + partial 1 + partial 2 + ..., added in that order. The number
+// of segments depends on the shape only, and the serial path takes the same segments, so the bits
+// still do not depend on the thread count.
+constexpr int64_t kSegmentK = 1024;         // the least depth of a segment
+constexpr int64_t kMaxSegments = 8;
+constexpr int64_t kSegmentMaxC = 1 << 18;   // floats of C (1 MB): the partials stay cheap to add
+
+int64_t k_segments(const Problem& p) {
+  if (p.K < 2 * kSegmentK || p.M * p.N > kSegmentMaxC || p.K < 4 * std::max(p.M, p.N)) return 1;
+  return std::min(kMaxSegments, p.K / kSegmentK);
+}
+
+void run_segments(const Problem& p, int64_t segments, bool parallel) {
+  ThreadPool& pool = ThreadPool::global();
+  const int64_t mn = p.M * p.N;
+  float* partial = pack_buffers().partial.get(size_t((segments - 1) * mn));
+  auto run_segment = [&](int64_t s) {
+    Problem q = p;
+    const int64_t k0 = p.K * s / segments, k1 = p.K * (s + 1) / segments;
+    q.a.p += k0 * p.a.cs;
+    q.b.p += k0 * p.b.rs;
+    q.K = k1 - k0;
+    q.kstep = k_step(q.K);
+    q.epilogue = nullptr;  // C is final only once the partials are added
+    if (s > 0) {  // partials are row-major [M, N] in the problem's orientation
+      q.c = partial + (s - 1) * mn;
+      q.rsc = p.N;
+      q.csc = 1;
+      q.beta = 0.f;
+    }
+    run_block(q, 0, q.M, 0, q.N);
+  };
+  if (parallel) {
+    std::atomic<int64_t> next{0};
+    pool.parallel_for(0, pool.size(), 1, [&](int64_t, int64_t) {
+      for (int64_t s; (s = next.fetch_add(1, std::memory_order_relaxed)) < segments;) run_segment(s);
+    });
+  } else {
+    for (int64_t s = 0; s < segments; ++s) run_segment(s);
+  }
+  auto reduce_rows = [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      float* c = p.c + i * p.rsc;
+      for (int64_t s = 1; s < segments; ++s) {
+        const float* q = partial + (s - 1) * mn + i * p.N;
+        if (p.csc == 1)
+          for (int64_t j = 0; j < p.N; ++j) c[j] += q[j];
+        else
+          for (int64_t j = 0; j < p.N; ++j) c[j * p.csc] += q[j];
+      }
+    }
+    finish_block(p, i0, i1, 0, p.N);
+  };
+  if (parallel) pool.parallel_for(0, p.M, std::max<int64_t>(1, 8192 / p.N), [&](int64_t b, int64_t e) { reduce_rows(b, e); });
+  else reduce_rows(0, p.M);
+}
+
 void avx512_gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,
-                 int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc, bool parallel) {
-  const Problem p = make_problem(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+                 int64_t lda, const float* B, int64_t ldb, float beta, float* C, int64_t ldc, bool parallel,
+                 const GemmEpilogue* epilogue) {
+  const Problem p = make_problem(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, epilogue);
   ThreadPool& pool = ThreadPool::global();
   const int threads = pool.size();
+  if (const int64_t segments = k_segments(p); segments > 1) {
+    run_segments(p, segments, parallel && threads > 1);
+    return;
+  }
   if (!parallel || threads == 1 || 2.0 * double(M) * double(N) * double(K) < kParallelFlops) {
     run_block(p, 0, p.M, 0, p.N);
     return;
@@ -451,26 +531,28 @@ void gemm_serial(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, re
     return;
   }
 #ifdef PONY_GEMM_AVX512
-  avx512_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, false);
+  avx512_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, false, nullptr);
 #else
   eigen_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
 #endif
 }
 
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A, int64_t lda,
-          const real* B, int64_t ldb, real beta, real* C, int64_t ldc) {
+          const real* B, int64_t ldb, real beta, real* C, int64_t ldc, const GemmEpilogue* epilogue) {
   if (M <= 0 || N <= 0) return;
   if (K <= 0 || alpha == real(0)) {
     scale_c(M, N, beta, C, ldc);
+    if (epilogue) (*epilogue)(0, M, 0, N);
     return;
   }
 #ifdef PONY_GEMM_AVX512
-  avx512_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, true);
+  avx512_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc, true, epilogue);
 #else
   ThreadPool& pool = ThreadPool::global();
   const double flops = 2.0 * double(M) * double(N) * double(K);
   if (pool.size() == 1 || flops < kParallelFlops) {
     eigen_gemm(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
+    if (epilogue) (*epilogue)(0, M, 0, N);
     return;
   }
   // Split the larger output dimension into blocks that are multiples of 16 (one AVX-512 vector).
@@ -480,6 +562,7 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alph
       const int64_t r0 = b0 * 16, r1 = std::min(M, b1 * 16);
       const real* a = trans_a ? A + r0 : A + r0 * lda;
       eigen_gemm(trans_a, trans_b, r1 - r0, N, K, alpha, a, lda, B, ldb, beta, C + r0 * ldc, ldc);
+      if (epilogue) (*epilogue)(r0, r1, 0, N);
     });
   } else {
     const int64_t blocks = (N + 15) / 16;
@@ -487,6 +570,7 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alph
       const int64_t c0 = b0 * 16, c1 = std::min(N, b1 * 16);
       const real* b = trans_b ? B + c0 * ldb : B + c0;
       eigen_gemm(trans_a, trans_b, M, c1 - c0, K, alpha, A, lda, b, ldb, beta, C + c0, ldc);
+      if (epilogue) (*epilogue)(0, M, c0, c1);
     });
   }
 #endif

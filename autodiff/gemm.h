@@ -12,8 +12,18 @@
 
 PONY_NS_BEGIN
 
+// Called on each block of C once its values are final: rows [r0, r1), columns [c0, c1). Blocks
+// are disjoint, cover C once, and are called on whichever thread computed them, while the block
+// is still in that core's cache, so a pass over C (bias, activation) costs no extra trip through
+// memory. Blocks are at most a few dozen rows by a few hundred columns.
+struct GemmEpilogue {
+  void (*fn)(void* ctx, int64_t r0, int64_t r1, int64_t c0, int64_t c1);
+  void* ctx;
+  void operator()(int64_t r0, int64_t r1, int64_t c0, int64_t c1) const { fn(ctx, r0, r1, c0, c1); }
+};
+
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A, int64_t lda,
-          const real* B, int64_t ldb, real beta, real* C, int64_t ldc);
+          const real* B, int64_t ldb, real beta, real* C, int64_t ldc, const GemmEpilogue* epilogue = nullptr);
 
 // Single-threaded variant (for callers that parallelise at a coarser level).
 void gemm_serial(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A,

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "autodiff/gemm.h"
+#include "autodiff/thread_pool.h"
 #include "autodiff/tensor.h"
 
 namespace {
@@ -88,7 +89,10 @@ void check_gemm(bool serial, bool ta, bool tb, const Dims& d, real alpha, real b
   EXPECT_EQ(bad, 0);
 }
 
-const Dims kDims[] = {{1, 1, 1}, {17, 33, 5}, {300, 257, 129}, {40, 301, 50}, {5, 1, 64}, {1, 70, 3}, {64, 64, 64}};
+// The last two are deep enough to be cut along K (gemm.cpp's segments); {40, 3, 2300} is also
+// computed transposed (fewer than 32 columns), so its partials are added into a strided C.
+const Dims kDims[] = {{1, 1, 1},    {17, 33, 5},  {300, 257, 129}, {40, 301, 50},
+                      {5, 1, 64},   {1, 70, 3},   {64, 64, 64},    {20, 45, 4100}, {40, 3, 2300}};
 
 TEST(Gemm, MatchesNaiveForAllTransposesSizesAndScales) {
   for (const Dims& d : kDims)
@@ -122,6 +126,58 @@ TEST(Gemm, ParallelResultIsBitIdenticalRunToRun) {
   for (int rep = 0; rep < 3; ++rep) {
     pony::gemm(false, false, d.M, d.N, d.K, 1, A.data(), d.K, B.data(), d.N, 0, C2.data(), d.N);
     EXPECT_EQ(C1, C2);
+  }
+}
+
+// The bits of C do not depend on how the product is split: gemm() on the pool and gemm_serial()
+// on one thread agree exactly, for tall, wide, deep (K-split) and transposed products.
+TEST(Gemm, PoolAndSerialResultsAreBitIdentical) {
+  if (pony::ThreadPool::global().size() < 2) GTEST_SKIP() << "one thread: nothing to compare (set PONY_THREADS=2)";
+  for (const Dims& d : {Dims{700, 96, 200}, Dims{30, 900, 300}, Dims{256, 256, 4096}, Dims{256, 3, 4096},
+                        Dims{96, 64, 2048}}) {
+    for (bool ta : {false, true}) {
+      pony::Rng rng(uint64_t(d.M + d.N + d.K));
+      const auto A = random_matrix(ta ? d.K : d.M, ta ? d.M : d.K, rng);
+      const auto B = random_matrix(d.K, d.N, rng);
+      const auto C0 = random_matrix(d.M, d.N, rng);
+      auto serial = C0, pooled = C0;
+      const int64_t lda = ta ? d.M : d.K;
+      pony::gemm_serial(ta, false, d.M, d.N, d.K, real(0.5), A.data(), lda, B.data(), d.N, real(1), serial.data(), d.N);
+      pony::gemm(ta, false, d.M, d.N, d.K, real(0.5), A.data(), lda, B.data(), d.N, real(1), pooled.data(), d.N);
+      EXPECT_EQ(serial, pooled) << d.M << "x" << d.N << "x" << d.K << " ta=" << ta;
+    }
+  }
+}
+
+// The epilogue sees every element of C exactly once, and only after its value is final: each call
+// copies its block to a second matrix and counts the visits; afterwards the copy equals C and every
+// count is 1. Tall (row units), wide (column units), deep (K-split) and transposed products.
+TEST(Gemm, EpilogueVisitsEachFinalElementOnce) {
+  for (const Dims& d : {Dims{700, 96, 200}, Dims{30, 900, 300}, Dims{256, 256, 4096}, Dims{300, 5, 64},
+                        Dims{20, 20, 10}}) {
+    pony::Rng rng(uint64_t(d.M * 7 + d.N));
+    const auto A = random_matrix(d.M, d.K, rng), B = random_matrix(d.K, d.N, rng);
+    std::vector<real> C(size_t(d.M * d.N)), seen(C.size(), real(-7));
+    std::vector<int> visits(C.size(), 0);
+    struct Ctx {
+      const std::vector<real>* c;
+      std::vector<real>* seen;
+      std::vector<int>* visits;
+      int64_t n;
+    } ctx{&C, &seen, &visits, d.N};
+    const pony::GemmEpilogue ep{[](void* p, int64_t r0, int64_t r1, int64_t c0, int64_t c1) {
+                                  auto& x = *static_cast<Ctx*>(p);
+                                  for (int64_t i = r0; i < r1; ++i)
+                                    for (int64_t j = c0; j < c1; ++j) {
+                                      const size_t at = size_t(i * x.n + j);
+                                      (*x.seen)[at] = (*x.c)[at];
+                                      ++(*x.visits)[at];  // blocks are disjoint: no two threads share one
+                                    }
+                                },
+                                &ctx};
+    pony::gemm(false, false, d.M, d.N, d.K, 1, A.data(), d.K, B.data(), d.N, 0, C.data(), d.N, &ep);
+    EXPECT_EQ(seen, C) << d.M << "x" << d.N << "x" << d.K;
+    EXPECT_EQ(visits, std::vector<int>(C.size(), 1)) << d.M << "x" << d.N << "x" << d.K;
   }
 }
 
