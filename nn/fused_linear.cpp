@@ -3,8 +3,9 @@
 // Shapes: x viewed as [R, I] (R = product of the leading dims), w [O, I], y [R, O].
 // Elementwise passes are templated on the activation so the inner loops have no switch. Short
 // products (R < O) are split by columns into units of our own (see below), tall ones use gemm()
-// with row-parallel elementwise passes. Bias gradients sum each column in row order, so the bits
-// do not depend on the thread count.
+// with the bias and activation as its epilogue, and tall ones with few inputs skip the GEMM.
+// Bias gradients sum each column in row order, or per fixed block of rows with the blocks added
+// in order, so the bits do not depend on the thread count.
 #include "nn/fused_linear.h"
 
 #include <algorithm>
@@ -150,6 +151,126 @@ void dispatch(Activation a, F&& f) {
   }
 }
 
+// ---- tall products with few inputs (the first layer of a coordinate MLP: I = 3 for a point) ----
+// A GEMM with K = I this small is a pass over memory, not arithmetic: the forward computes each
+// row of y directly from W^T (I rows of O, in cache), and the backward never stores dz: one pass
+// over blocks of rows forms each row of dz in L1 and adds it into that block's partial sums of
+// dW and db (and its dot products with W into dx). Blocks are a fixed number of rows and their
+// partials are added in block order, so the bits do not depend on the thread count.
+constexpr int64_t kSmallIn = 16;
+constexpr int64_t kBlockRows = 256;
+
+bool is_small_in(int64_t R, int64_t I, int64_t O) { return I <= kSmallIn && !is_short(R, O); }
+
+template <Activation A>
+void small_in_forward_rows(const real* __restrict X, const real* __restrict Wt, const real* bias, real* __restrict Y,
+                           real* Z, int64_t I, int64_t O, real slope, int64_t r0, int64_t r1) {
+  for (int64_t r = r0; r < r1; ++r) {
+    real* __restrict y = Y + r * O;
+    const real* x = X + r * I;
+    if (bias) std::memcpy(y, bias, sizeof(real) * size_t(O));
+    else std::fill(y, y + O, real(0));
+    for (int64_t i = 0; i < I; ++i) {
+      const real xi = x[i];
+      const real* __restrict w = Wt + i * O;
+      for (int64_t c = 0; c < O; ++c) y[c] += xi * w[c];
+    }
+    epilogue<A>(Y, Z, nullptr, O, slope, r, r + 1, 0, O);
+  }
+}
+
+// Partials of block b: dW^T rows [I, O] then db [O], at part + b * (I + 1) * O.
+template <Activation A>
+void small_in_backward_block(const real* G, const real* Y, const real* Zs, const real* X, const real* Wt, real slope,
+                             int64_t I, int64_t O, int64_t r0, int64_t r1, real* __restrict dz, real* __restrict part,
+                             real* gx, real beta_x) {
+  real* __restrict pw = part;
+  real* __restrict pb = part + I * O;
+  std::fill(part, part + (I + 1) * O, real(0));
+  for (int64_t r = r0; r < r1; ++r) {
+    make_dz<A>(dz, G + r * O, Y + r * O, Zs ? Zs + r * O : nullptr, O, slope, 0, 1, 0, O);
+    for (int64_t c = 0; c < O; ++c) pb[c] += dz[c];
+    const real* x = X + r * I;
+    for (int64_t i = 0; i < I; ++i) {
+      const real xi = x[i];
+      real* __restrict w = pw + i * O;
+      for (int64_t c = 0; c < O; ++c) w[c] += dz[c] * xi;
+    }
+    if (gx)
+      for (int64_t i = 0; i < I; ++i) {
+        const real* __restrict w = Wt + i * O;
+        real s = 0;
+        for (int64_t c = 0; c < O; ++c) s += dz[c] * w[c];
+        real& g = gx[r * I + i];
+        g = beta_x == real(0) ? s : g + s;
+      }
+  }
+}
+
+// W [O, I] -> W^T [I, O] in the tape's arena.
+real* transpose_weight(Tape& t, const real* W, int64_t O, int64_t I) {
+  real* Wt = t.alloc(I * O);
+  for (int64_t o = 0; o < O; ++o)
+    for (int64_t i = 0; i < I; ++i) Wt[i * O + o] = W[o * I + i];
+  return Wt;
+}
+
+void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const real* X, const real* W, real* gx,
+                       real beta_x, real* gw, real* gb) {
+  const int64_t R = at.R, I = at.I, O = at.O;
+  const int64_t blocks = (R + kBlockRows - 1) / kBlockRows;
+  const real* Wt = gx ? transpose_weight(t, W, O, I) : nullptr;
+  real* part = t.alloc(blocks * (I + 1) * O);
+  real* dz = t.alloc(blocks * O);  // one row of dz per block
+  ThreadPool::global().parallel_for(0, blocks, 1, [&](int64_t b0, int64_t b1) {
+    for (int64_t b = b0; b < b1; ++b) {
+      const int64_t r0 = b * kBlockRows, r1 = std::min(R, r0 + kBlockRows);
+      dispatch(at.act, [&]<Activation A>() {
+        small_in_backward_block<A>(n.grad, n.value, at.z, X, Wt, at.slope, I, O, r0, r1, dz + b * O,
+                                   part + b * (I + 1) * O, gx, beta_x);
+      });
+    }
+  });
+  for (int64_t j = 0; j < (I + 1) * O; ++j) {
+    real s = 0;
+    for (int64_t b = 0; b < blocks; ++b) s += part[b * (I + 1) * O + j];
+    part[j] = s;
+  }
+  if (gw)
+    for (int64_t o = 0; o < O; ++o)
+      for (int64_t i = 0; i < I; ++i) gw[o * I + i] += part[i * O + o];
+  if (gb)
+    for (int64_t o = 0; o < O; ++o) gb[o] += part[I * O + o];
+}
+
+// dz = dy * act'(.) on blocks of kBlockRows rows in parallel, each block also summing its columns
+// into partial[b * O, +O); db then adds the partials in block order (the bits do not depend on the
+// thread count). Fusing the sums saves a pass over dz.
+void make_dz_and_bias_grad(Tape& t, const FusedLinearAttrs& at, const Node& n, real* dz, real* gb) {
+  const int64_t R = at.R, O = at.O;
+  const int64_t blocks = (R + kBlockRows - 1) / kBlockRows;
+  real* part = gb ? t.alloc(blocks * O) : nullptr;
+  ThreadPool::global().parallel_for(0, blocks, std::max<int64_t>(1, kGrain / (kBlockRows * O)), [&](int64_t b0, int64_t b1) {
+    for (int64_t b = b0; b < b1; ++b) {
+      const int64_t r0 = b * kBlockRows, r1 = std::min(R, r0 + kBlockRows);
+      dispatch(at.act, [&]<Activation A>() { make_dz<A>(dz, n.grad, n.value, at.z, O, at.slope, r0, r1, 0, O); });
+      if (!part) continue;
+      real* __restrict p = part + b * O;
+      std::fill(p, p + O, real(0));
+      for (int64_t r = r0; r < r1; ++r) {
+        const real* __restrict d = dz + r * O;
+        for (int64_t c = 0; c < O; ++c) p[c] += d[c];
+      }
+    }
+  });
+  if (!part) return;
+  for (int64_t c = 0; c < O; ++c) {
+    real s = 0;
+    for (int64_t b = 0; b < blocks; ++b) s += part[b * O + c];
+    gb[c] += s;
+  }
+}
+
 
 void linear_act_backward(Tape& t, const Node& n) {
   const FusedLinearAttrs at = Tape::attrs<FusedLinearAttrs>(n);
@@ -167,17 +288,21 @@ void linear_act_backward(Tape& t, const Node& n) {
   const real* X = t.input(n, 0).value;
   const real* W = t.input(n, 1).value;
   const real* dz = n.grad;
+  if (is_small_in(R, I, O)) {
+    small_in_backward(t, at, n, X, W, gx, beta_x, gw, gb);
+    return;
+  }
   real* buf = at.act != Activation::kNone ? t.alloc(R * O) : nullptr;
   auto fill_dz = [&](int64_t r0, int64_t r1, int64_t c0, int64_t c1) {
     if (buf) dispatch(at.act, [&]<Activation A>() { make_dz<A>(buf, n.grad, n.value, at.z, O, at.slope, r0, r1, c0, c1); });
   };
   if (buf) dz = buf;
   const double flops = 2.0 * double(R) * double(I) * double(O);
-  if (!is_short(R, O)) {  // tall: rows in parallel for dz, then the library's splits
-    for_rows(R, O, [&](int64_t r0, int64_t r1) { fill_dz(r0, r1, 0, O); });
+  if (!is_short(R, O)) {  // tall: blocks of rows in parallel for dz and db, then the library's splits
+    if (buf) make_dz_and_bias_grad(t, at, n, buf, gb);
+    else if (gb) add_column_sums(dz, R, O, gb);
     if (gx) gemm(false, false, R, I, O, real(1), dz, O, W, I, beta_x, gx, I);
     if (gw) gemm(true, false, O, I, R, real(1), dz, O, X, I, real(1), gw, I);
-    if (gb) add_column_sums(dz, R, O, gb);
     return;
   }
   // Short: dz first (only with an activation; otherwise it is the incoming gradient), then ONE
@@ -279,12 +404,22 @@ Var linear_act(Var x, Var w, Var b, Activation act, real slope) {
   const real* Wp = w.data();
   const real* bias = b.valid() ? b.data() : nullptr;
   const bool plain = act == Activation::kNone && !bias;
-  if (!is_short(R, O)) {
-    gemm(false, true, R, O, I, real(1), X, I, Wp, I, real(0), Y, O);
-    if (!plain)
-      for_rows(R, O, [&](int64_t r0, int64_t r1) {
-        dispatch(act, [&]<Activation A>() { epilogue<A>(Y, Z, bias, O, slope, r0, r1, 0, O); });
-      });
+  if (is_small_in(R, I, O)) {
+    const real* Wt = transpose_weight(t, Wp, O, I);
+    for_rows(R, O, [&](int64_t r0, int64_t r1) {
+      dispatch(act, [&]<Activation A>() { small_in_forward_rows<A>(X, Wt, bias, Y, Z, I, O, slope, r0, r1); });
+    });
+    return y;
+  }
+  if (!is_short(R, O)) {  // tall: the library's GEMM, with bias and activation on each block as it completes
+    auto finish = [&](int64_t r0, int64_t r1, int64_t c0, int64_t c1) {
+      dispatch(act, [&]<Activation A>() { epilogue<A>(Y, Z, bias, O, slope, r0, r1, c0, c1); });
+    };
+    const GemmEpilogue ep{[](void* f, int64_t r0, int64_t r1, int64_t c0, int64_t c1) {
+                            (*static_cast<decltype(finish)*>(f))(r0, r1, c0, c1);
+                          },
+                          &finish};
+    gemm(false, true, R, O, I, real(1), X, I, Wp, I, real(0), Y, O, plain ? nullptr : &ep);
     return y;
   }
   const int64_t units = units_for(2.0 * double(R) * double(I) * double(O), O);

@@ -1,9 +1,11 @@
 // fused_linear.h: y = act(x W^T + b) as ONE tape node, and the activation enum the layers share.
 //
 // Shapes: x [..., in], w [out, in] (PyTorch layout), b [out] or an empty Var -> y [..., out].
-// The GEMM writes the pre-activation; one pass then adds the bias and applies the activation.
-// Backward forms dz = dy * act'(.) once and runs the three products (dx = dz W, dW = dz^T x,
-// db = column sums of dz). Only GELU keeps the pre-activation z (in the tape's arena); the other
+// The GEMM writes the pre-activation; its epilogue adds the bias and applies the activation to
+// each block of y as it completes, while it is in cache. Backward forms dz = dy * act'(.) once
+// (summing db on the way) and runs the two products dx = dz W and dW = dz^T x. With at most 16
+// inputs (a coordinate MLP's first layer) there is no GEMM: y is formed row by row, and the
+// backward sums dW, db and dx from each row of dz without storing dz. Only GELU keeps the pre-activation z (in the tape's arena); the other
 // activations take their derivative from the output y (ReLU/LeakyReLU from its sign, sigmoid and
 // tanh from y itself), so they save nothing. In float, GELU evaluates erf and exp with the
 // vectorisable fused_math.h functions (within 2 ulp of libm).

@@ -139,6 +139,17 @@ void linear_act_cases(GradcheckRegistry& r) {
   add_guarded(r, "nn/linear_act/relu/weight_only", randn_inputs({Shape{1, 7}, Shape{5, 7}, Shape{5}}),
               {false, true, true},
               [](Tape&, std::span<const Var> in) { return linear_act(in[0], in[1], in[2], Activation::kRelu); });
+  // The cases above have at most 16 inputs, which the tall path computes without a GEMM. These
+  // take the GEMM with its epilogue (20 inputs), and more than one 256-row block of the blocked
+  // bias sums and the small-input backward (300 rows, x constant to keep the case small).
+  add_guarded(r, "nn/linear_act/gelu/tall_gemm", randn_inputs({Shape{30, 20}, Shape{6, 20}, Shape{6}}), {},
+              [](Tape&, std::span<const Var> in) { return linear_act(in[0], in[1], in[2], Activation::kGelu); });
+  add_guarded(r, "nn/linear_act/tanh/tall_gemm_blocks", randn_inputs({Shape{300, 20}, Shape{4, 20}, Shape{4}}),
+              {false, true, true},
+              [](Tape&, std::span<const Var> in) { return linear_act(in[0], in[1], in[2], Activation::kTanh); });
+  add_guarded(r, "nn/linear_act/relu/small_in_blocks", randn_inputs({Shape{300, 3}, Shape{5, 3}, Shape{5}}),
+              {false, true, true},
+              [](Tape&, std::span<const Var> in) { return linear_act(in[0], in[1], in[2], Activation::kRelu); });
 }
 
 // ---- fused add + layer norm ----

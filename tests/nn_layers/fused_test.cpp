@@ -116,6 +116,27 @@ TEST(Fused, LinearActMatchesLinearThenActivation) {
       expect_same(f2, u2, std::string(activation_name(a)) + (bias ? "" : " nobias"));
     }
   }
+  // Tall products: few inputs (the first layer of a coordinate MLP, computed without a GEMM, and
+  // its backward without storing dz), and more than one block of rows through the GEMM path with
+  // its epilogue and the blocked bias sums; x with and without a gradient of its own.
+  for (const auto& [xs, ws] : {std::pair{Shape{700, 3}, Shape{48, 3}}, std::pair{Shape{2, 350, 40}, Shape{24, 40}}}) {
+    for (Activation a : {Activation::kRelu, Activation::kGelu, Activation::kNone, Activation::kTanh}) {
+      for (bool x_grad : {true, false}) {
+        const auto in = randn(rng, {xs, ws, Shape{ws[0]}});
+        auto fused = [&](Tape& t, std::span<const Var> v) {
+          const Var x = x_grad ? v[0] : t.constant(in[0]);
+          return linear_act(x, v[1], v[2], a, real(0.2));
+        };
+        auto plain = [&](Tape& t, std::span<const Var> v) {
+          const Var x = x_grad ? v[0] : t.constant(in[0]);
+          return activate(linear(x, v[1], v[2]), a, real(0.2));
+        };
+        Outcome f = run(in, fused), u = run(in, plain);
+        if (!x_grad) f.grads.erase(f.grads.begin()), u.grads.erase(u.grads.begin());  // x's input is unused
+        expect_same(f, u, "tall " + xs.str() + " " + activation_name(a) + (x_grad ? "" : " constant x"));
+      }
+    }
+  }
   // A short, wide product (80 token rows, as in the transformers) takes the column-split path.
   for (Activation a : {Activation::kRelu, Activation::kGelu, Activation::kNone}) {
     const auto in = randn(rng, {Shape{2, 40, 256}, Shape{1024, 256}, Shape{1024}});
