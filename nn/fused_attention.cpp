@@ -116,18 +116,21 @@ void softmax_row(int64_t n, real* s) {
   for (j = 0; j < n; ++j) s[j] *= inv;
 }
 
-// Forward of one (b, h): P (Lq x Lk, at S) and the output columns of this head.
-void forward_head(const Plan& p, const HeadView& hv, int64_t b, real* S, const real* Dbh) {
-  const int64_t Lq = p.Lq, Lk = p.Lk, Dh = p.Dh;
+// Forward of query rows [i0, i1) of one (b, h): their rows of P (at S, (i1 - i0) x Lk; Dbh the
+// dropout scales of the same rows) and of the head's output columns.
+void forward_rows(const Plan& p, const HeadView& hv, int64_t b, int64_t i0, int64_t i1, real* S, const real* Dbh) {
+  const int64_t Lq = i1 - i0, Lk = p.Lk, Dh = p.Dh;
+  const real* q = hv.q + i0 * p.ldq;
+  real* o = hv.o + i0 * p.ldo;
   const bool big = Lq * Lk >= kGemmScores;
-  if (big) gemm_serial(false, true, Lq, Lk, Dh, p.scale, hv.q, p.ldq, hv.k, p.ldk, real(0), S, Lk);
+  if (big) gemm_serial(false, true, Lq, Lk, Dh, p.scale, q, p.ldq, hv.k, p.ldk, real(0), S, Lk);
   for (int64_t i = 0; i < Lq; ++i) {
     real* s = S + i * Lk;
     if (!big) {
-      const real* qi = hv.q + i * p.ldq;
+      const real* qi = q + i * p.ldq;
       for (int64_t j = 0; j < Lk; ++j) s[j] = p.scale * dot(qi, hv.k + j * p.ldk, Dh);
     }
-    mask_row(p, b, i, s);
+    mask_row(p, b, i0 + i, s);
     softmax_row(Lk, s);
   }
   if (big) {
@@ -137,11 +140,11 @@ void forward_head(const Plan& p, const HeadView& hv, int64_t b, real* S, const r
       for (int64_t x = 0; x < Lq * Lk; ++x) pd[x] = S[x] * Dbh[x];
       A = pd;
     }
-    gemm_serial(false, false, Lq, Dh, Lk, real(1), A, Lk, hv.v, p.ldv, real(0), hv.o, p.ldo);
+    gemm_serial(false, false, Lq, Dh, Lk, real(1), A, Lk, hv.v, p.ldv, real(0), o, p.ldo);
     return;
   }
   for (int64_t i = 0; i < Lq; ++i) {
-    real* oi = hv.o + i * p.ldo;
+    real* oi = o + i * p.ldo;
     std::fill(oi, oi + Dh, real(0));
     const real* s = S + i * Lk;
     const real* d = Dbh ? Dbh + i * Lk : nullptr;
@@ -151,6 +154,13 @@ void forward_head(const Plan& p, const HeadView& hv, int64_t b, real* S, const r
     }
   }
 }
+
+// Query rows per forward task. A long sequence's scores (1025 x 1025 per head in the ViT: 4 MB)
+// would go through memory three times (product, softmax, product); blocks of 56 rows (four GEMM
+// micro-panels) keep each block's scores in L2 from the first product to the second, and give the
+// pool many more tasks than there are heads.
+constexpr int64_t kBlockScores = 1 << 16;
+int64_t forward_rows_per_task(int64_t Lq, int64_t Lk) { return Lq * Lk <= kBlockScores ? Lq : 56; }
 
 struct Grads {
   real *q, *k, *v;  // base pointers (null when not needed)
@@ -349,11 +359,19 @@ Var scaled_dot_product_attention(Var q, Var k, Var v, const AttentionOptions& o)
   const real* K = k.data();
   const real* V = v.data();
   real* O = out.data();
-  for_pairs(p, [&](int64_t b, int64_t h) {
-    const int64_t bh = b * p.H + h;
-    real* S = p.P ? p.P + bh * Lq * Lk : scratch(2, Lq * Lk);
-    forward_head(p, head_view(p, Q, K, V, O, b, h), b, S, p.D ? p.D + bh * Lq * Lk : nullptr);
-  });
+  // Forward tasks write disjoint rows of P and of the output: (b, h, row block) triples.
+  const int64_t rows = forward_rows_per_task(Lq, Lk), blocks = (Lq + rows - 1) / rows;
+  auto run_block = [&](int64_t b, int64_t h, int64_t blk) {
+    const int64_t bh = b * p.H + h, i0 = blk * rows, i1 = std::min(Lq, i0 + rows);
+    const int64_t at = bh * Lq * Lk + i0 * Lk;
+    real* S = p.P ? p.P + at : scratch(2, (i1 - i0) * Lk);
+    forward_rows(p, head_view(p, Q, K, V, O, b, h), b, i0, i1, S, p.D ? p.D + at : nullptr);
+  };
+  if (blocks == 1) {
+    for_pairs(p, [&](int64_t b, int64_t h) { run_block(b, h, 0); });
+  } else {
+    run_units(B * p.H * blocks, [&](int64_t u) { run_block(u / blocks / p.H, u / blocks % p.H, u % blocks); });
+  }
   return out;
 }
 

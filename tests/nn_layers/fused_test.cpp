@@ -211,7 +211,9 @@ TEST(Fused, AttentionMatchesComposition) {
   };
   for (const C& c : {C{true, 2, 5, 5, 16, 2, false, false}, C{false, 3, 4, 6, 16, 4, true, false},
                      C{true, 2, 7, 7, 8, 2, true, true}, C{false, 2, 40, 40, 16, 2, true, false},  // GEMM path
-                     C{true, 1, 33, 33, 32, 2, false, true}}) {
+                     C{true, 1, 33, 33, 32, 2, false, true},
+                     // long sequences: the forward runs in blocks of query rows (the last one short)
+                     C{true, 2, 300, 300, 16, 2, true, true}, C{false, 1, 270, 290, 16, 2, true, false}}) {
     const Shape qs = c.bf ? Shape{c.B, c.Lq, c.E} : Shape{c.Lq, c.B, c.E};
     const Shape ks = c.bf ? Shape{c.B, c.Lk, c.E} : Shape{c.Lk, c.B, c.E};
     const auto in = randn(rng, {qs, ks, ks});
@@ -228,6 +230,17 @@ TEST(Fused, AttentionMatchesComposition) {
       return reference_attention(t, v[0], v[1], v[2], c.H, c.bf, c.mask ? &kpm : nullptr, c.causal);
     });
     expect_same(f, u, "attention Lq " + std::to_string(c.Lq) + (c.bf ? " bf" : " seq-first"));
+    // Without a gradient nothing is saved and the scores live in per-thread scratch: same values.
+    Tape t;
+    Var y;
+    {
+      NoGradGuard no_grad;
+      AttentionOptions o;
+      o.heads = c.H, o.batch_first = c.bf, o.causal = c.causal;
+      if (c.mask) o.key_padding_mask = t.constant(kpm);
+      y = scaled_dot_product_attention(t.constant(in[0]), t.constant(in[1]), t.constant(in[2]), o);
+    }
+    EXPECT_LE(rel_diff(y.value(), u.y), 1e-5) << "no-grad attention Lq " << c.Lq;
   }
 }
 
