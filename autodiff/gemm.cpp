@@ -10,10 +10,10 @@
 // place rather than packed (each element is used once).
 //
 // Parallel products: a tall C is cut into units of up to 56 rows after all of B has been packed
-// once (by the pool, into the caller's buffer); a short C, or a deep product whose packed B would
-// not fit in L2, into units of up to 64 or 128 columns, each packing its own operands. Threads
-// claim units from a counter, so a thread the OS has descheduled does not hold the product up.
-// Deep products with a small C (weight gradients) are cut along K instead (run_segments).
+// once (by the pool, into the caller's buffer), or, when that packed B would not fit in L2, into
+// units of 768 columns by up to 112 rows; a short C into units of up to 64 or 128 columns, each
+// packing its own operands. Threads claim units from a counter, so a thread the OS has
+// descheduled does not hold the product up. Deep products with a small C (weight gradients) are cut along K instead (run_segments).
 // Each element of C is summed in the same order whoever computes it: the bits do not depend on
 // PONY_THREADS or on timing. An optional epilogue (gemm.h) runs on each block of C as it becomes
 // final, on the thread that computed it.
@@ -341,15 +341,36 @@ void run_block(const Problem& p, int64_t m0, int64_t m1, int64_t n0, int64_t n1)
   }
 }
 
-// Rows m0:m1 of C, all columns, from all of B packed at shared (K block at pc starts at
-// pc * npad, NC-column blocks at (jc / NC) * kc * NC within it).
-void run_rows(const Problem& p, const float* shared, int64_t npad, int64_t m0, int64_t m1) {
-  float* ap = pack_buffers().a.get(MR * KC);
-  for (int64_t jc = 0; jc < p.N; jc += NC) {
-    const int64_t nc = std::min(NC, p.N - jc);
-    for (int64_t pc = 0; pc < p.K; pc += p.kstep) {
-      const int64_t kc = std::min(p.kstep, p.K - pc);
-      run_panels(p, shared + pc * npad + jc * kc, ap, m0, m1, jc, nc, pc, kc);
+// Rows m0:m1 and columns n0:n1 (n0 a multiple of NC) of C, from all of B packed at shared (K block
+// at pc starts at pc * npad, NC-column blocks at (jc / NC) * kc * NC within it). The unit's micro-panels of A are
+// packed once per K block and kept for every column block (a product wider than NC, such as a
+// ViT's qkv or MLP projection, would otherwise pack them once per column block). Each element of C
+// still adds its K blocks in order.
+void run_rows(const Problem& p, const float* shared, int64_t npad, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
+  const int64_t panels = (m1 - m0 + MR - 1) / MR;
+  float* ap = pack_buffers().a.get(size_t(panels * MR * p.kstep));
+  for (int64_t pc = 0; pc < p.K; pc += p.kstep) {
+    const int64_t kc = std::min(p.kstep, p.K - pc);
+    const float beta = pc == 0 ? p.beta : 1.f;
+    for (int64_t i = 0; i < panels; ++i) {
+      const int64_t ic = m0 + i * MR;
+      pack_a(p.a, ic, static_cast<int>(std::min<int64_t>(MR, m1 - ic)), pc, kc, ap + i * MR * kc);
+    }
+    for (int64_t jc = n0; jc < n1; jc += NC) {
+      const int64_t nc = std::min(NC, n1 - jc);
+      const float* bp = shared + pc * npad + jc * kc;
+      for (int64_t i = 0; i < panels; ++i) {
+        const int64_t ic = m0 + i * MR;
+        const int mr = static_cast<int>(std::min<int64_t>(MR, m1 - ic));
+        const KernelFn kern = kKernels<false>[mr];
+        float* crow = p.c + ic * p.rsc;
+        for (int64_t jr = 0; jr < nc; jr += NR) {
+          const int nr = static_cast<int>(std::min<int64_t>(NR, nc - jr));
+          kern(kc, ap + i * MR * kc, bp + (jr / NR) * kc * NR, p.b.rs, crow + (jc + jr) * p.csc, p.rsc, p.csc, nr,
+               p.alpha, beta);
+        }
+        if (pc + kc == p.K) finish_block(p, ic, ic + mr, jc, jc + nc);
+      }
     }
   }
 }
@@ -470,11 +491,10 @@ void avx512_gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, fl
   };
   const int64_t npad = (p.N + NR - 1) / NR * NR;
   const int64_t mp = (p.M + MR - 1) / MR, np = npad / NR;
-  // Row units share one packed B, but each re-reads all of it; when B is larger than an L2 that
-  // costs a pass over memory per unit, so deep products with enough columns split columns instead
-  // (each unit then reads its share of B once, and all of A).
+  // Short products split columns: each unit packs its own share of B and all of A (in 4-panel
+  // units when B is larger than an L2, so that each unit's share is worth its pass over A).
   const bool deep = p.K * npad > kSharedBL2 && np >= 2 * int64_t(threads);
-  if (mp < 2 * int64_t(threads) || deep) {
+  if (mp < 2 * int64_t(threads)) {
     // Columns are handed out; each unit packs its own share of B and the A blocks it reads.
     const Split cols(np, threads, deep ? 4 : 2);
     pool.parallel_for(0, threads, 1, [&](int64_t, int64_t) {
@@ -483,9 +503,15 @@ void avx512_gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, fl
     });
     return;
   }
-  // Tall: units of up to 4 micro-panels. A unit re-reads the B blocks it needs, so it should not
-  // be much smaller: 4 x 14 rows of work per float of B read.
-  const Split rows(mp, threads, 4);
+  // Tall: units of up to 4 micro-panels over all columns. A unit re-reads the B blocks it needs, so
+  // it should not be much smaller: 4 x 14 rows of work per float of B read. When B is larger than
+  // an L2 (a ViT's qkv and MLP products), units are an NC-column block by up to 8 micro-panels:
+  // units are claimed column block by column block, so a thread's next unit finds that block's B
+  // in its L2, and each unit packs its rows of A once per K block. (Splitting columns instead, as
+  // short products do, would pack all of A once per column unit: ten times for the ViT's qkv.)
+  const bool wide = p.K * npad > kSharedBL2;
+  const int64_t col_blocks = wide ? (p.N + NC - 1) / NC : 1;
+  const Split rows(mp, threads, wide ? 8 : 4);
   auto row_range = [&](int64_t u, int64_t* m0, int64_t* m1) {
     *m0 = rows.first(u) * MR;
     *m1 = std::min(p.M, rows.first(u + 1) * MR);
@@ -512,9 +538,10 @@ void avx512_gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, fl
   });
   pool.parallel_for(0, threads, 1, [&](int64_t, int64_t) {
     int64_t m0, m1;
-    for (int64_t u; claim(rows.count, &u);) {
-      row_range(u, &m0, &m1);
-      run_rows(p, shared, npad, m0, m1);
+    for (int64_t u; claim(rows.count * col_blocks, &u);) {
+      row_range(u % rows.count, &m0, &m1);
+      const int64_t n0 = wide ? u / rows.count * NC : 0, n1 = wide ? std::min(p.N, n0 + NC) : p.N;
+      run_rows(p, shared, npad, m0, m1, n0, n1);
     }
   });
 }

@@ -89,10 +89,12 @@ void check_gemm(bool serial, bool ta, bool tb, const Dims& d, real alpha, real b
   EXPECT_EQ(bad, 0);
 }
 
-// The last two are deep enough to be cut along K (gemm.cpp's segments); {40, 3, 2300} is also
-// computed transposed (fewer than 32 columns), so its partials are added into a strided C.
+// {20, 45, 4100} and {40, 3, 2300} are deep enough to be cut along K (gemm.cpp's segments);
+// {40, 3, 2300} is also computed transposed (fewer than 32 columns), so its partials are added
+// into a strided C.
 const Dims kDims[] = {{1, 1, 1},    {17, 33, 5},  {300, 257, 129}, {40, 301, 50},
-                      {5, 1, 64},   {1, 70, 3},   {64, 64, 64},    {20, 45, 4100}, {40, 3, 2300}};
+                      {5, 1, 64},   {1, 70, 3},   {64, 64, 64},    {20, 45, 4100}, {40, 3, 2300},
+                      {60, 1600, 170}};  // tall, its packed B larger than an L2: column-block x row units
 
 TEST(Gemm, MatchesNaiveForAllTransposesSizesAndScales) {
   for (const Dims& d : kDims)
@@ -134,7 +136,7 @@ TEST(Gemm, ParallelResultIsBitIdenticalRunToRun) {
 TEST(Gemm, PoolAndSerialResultsAreBitIdentical) {
   if (pony::ThreadPool::global().size() < 2) GTEST_SKIP() << "one thread: nothing to compare (set PONY_THREADS=2)";
   for (const Dims& d : {Dims{700, 96, 200}, Dims{30, 900, 300}, Dims{256, 256, 4096}, Dims{256, 3, 4096},
-                        Dims{96, 64, 2048}}) {
+                        Dims{96, 64, 2048}, Dims{300, 1700, 400}, Dims{900, 300, 1500}}) {
     for (bool ta : {false, true}) {
       pony::Rng rng(uint64_t(d.M + d.N + d.K));
       const auto A = random_matrix(ta ? d.K : d.M, ta ? d.M : d.K, rng);
@@ -154,7 +156,7 @@ TEST(Gemm, PoolAndSerialResultsAreBitIdentical) {
 // count is 1. Tall (row units), wide (column units), deep (K-split) and transposed products.
 TEST(Gemm, EpilogueVisitsEachFinalElementOnce) {
   for (const Dims& d : {Dims{700, 96, 200}, Dims{30, 900, 300}, Dims{256, 256, 4096}, Dims{300, 5, 64},
-                        Dims{20, 20, 10}}) {
+                        Dims{20, 20, 10}, Dims{300, 1700, 400}}) {
     pony::Rng rng(uint64_t(d.M * 7 + d.N));
     const auto A = random_matrix(d.M, d.K, rng), B = random_matrix(d.K, d.N, rng);
     std::vector<real> C(size_t(d.M * d.N)), seen(C.size(), real(-7));
