@@ -60,24 +60,53 @@ Var Tape::input(const Tensor& t, bool requires_grad) {
   return v;
 }
 
-Var Tape::param(const Shape& shape, const real* value, real* grad) {
+namespace {
+// Where a kOverwrite parameter's buffer waits (in the leaf's attrs) until a gradient reaches it.
+struct PendingParamGrad {
+  real* buffer;
+};
+}  // namespace
+
+Var Tape::param(const Shape& shape, const real* value, real* grad, ParamGrad mode) {
+  const bool overwrite = mode == ParamGrad::kOverwrite && grad_enabled() && grad != nullptr;
+  if (overwrite)
+    for (int32_t id : overwrite_params_) {
+      const Node& m = nodes_[static_cast<size_t>(id)];
+      if (attrs<PendingParamGrad>(m).buffer != grad) continue;
+      PONY_CHECK(m.value == value && m.numel() == shape.numel(), "Tape::param: gradient buffer bound twice, to ",
+                 m.shape.str(), " and ", shape.str(), " values at different addresses");
+      return Var{this, id};
+    }
   Node n;
   n.shape = shape;
   n.op = "param";
   // The value is read in place: ops never write their inputs.
   n.value = const_cast<real*>(value);
   n.requires_grad = grad_enabled() && grad != nullptr;
-  n.grad = n.requires_grad ? grad : nullptr;
+  // kOverwrite: no buffer until the first gradient (grad_for_overwrite hands it out as fresh).
+  n.grad = n.requires_grad && !overwrite ? grad : nullptr;
   n.external_grad = n.requires_grad;
   n.in_begin = static_cast<int32_t>(input_ids_.size());
+  if (overwrite) *reinterpret_cast<PendingParamGrad*>(n.attrs) = {grad};
   nodes_.push_back(n);
-  return Var{this, static_cast<int32_t>(nodes_.size() - 1)};
+  const int32_t id = static_cast<int32_t>(nodes_.size() - 1);
+  if (overwrite) overwrite_params_.push_back(id);
+  return Var{this, id};
 }
 
-Var Tape::param(const Tensor& value, Tensor& grad) {
+Var Tape::param(const Tensor& value, Tensor& grad, ParamGrad mode) {
   PONY_CHECK(value.numel() == grad.numel(), "Tape::param: value ", value.shape().str(), " and grad ",
              grad.shape().str(), " differ in size");
-  return param(value.shape(), value.data(), grad.data());
+  return param(value.shape(), value.data(), grad.data(), mode);
+}
+
+void Tape::zero_unreached_params() {
+  for (int32_t id : overwrite_params_) {
+    Node& n = nodes_[static_cast<size_t>(id)];
+    if (n.grad) continue;
+    n.grad = attrs<PendingParamGrad>(n).buffer;
+    std::memset(n.grad, 0, sizeof(real) * static_cast<size_t>(n.numel()));
+  }
 }
 
 Var Tape::record(const char* op, const Shape& shape, std::initializer_list<Var> inputs, BackwardFn backward) {
@@ -109,7 +138,7 @@ real* Tape::grad_for_overwrite(int32_t id, bool& fresh) {
   fresh = false;
   if (!n.requires_grad) return nullptr;
   if (!n.grad) {
-    n.grad = alloc(n.numel());
+    n.grad = n.external_grad ? attrs<PendingParamGrad>(n).buffer : alloc(n.numel());
     fresh = true;
   }
   return n.grad;
@@ -149,18 +178,20 @@ void Tape::backward(Var out) {
 void Tape::backward(Var out, const real* seed) {
   PONY_CHECK(out.tape == this, "Tape::backward: variable from another tape");
   real* g = grad_of(out.id);
-  if (!g) return;  // nothing on the way to `out` needs a gradient
-  const int64_t n = out.numel();
-  for (int64_t i = 0; i < n; ++i) g[i] += seed[i];
-  if (profile::active_session()) [[unlikely]] {
-    backward_profiled(out.id);
-    return;
+  if (g) {  // else nothing on the way to `out` needs a gradient
+    const int64_t n = out.numel();
+    for (int64_t i = 0; i < n; ++i) g[i] += seed[i];
+    if (profile::active_session()) [[unlikely]] {
+      backward_profiled(out.id);
+    } else {
+      // Reverse topological order is reverse recording order: a plain loop, no recursion.
+      for (int32_t i = out.id; i >= 0; --i) {
+        const Node& nd = nodes_[static_cast<size_t>(i)];
+        if (nd.backward && nd.grad) nd.backward(*this, nd);
+      }
+    }
   }
-  // Reverse topological order is reverse recording order: a plain loop, no recursion.
-  for (int32_t i = out.id; i >= 0; --i) {
-    const Node& nd = nodes_[static_cast<size_t>(i)];
-    if (nd.backward && nd.grad) nd.backward(*this, nd);
-  }
+  zero_unreached_params();
 }
 
 // The same sweep, charging each record's backward to the part it was recorded under. The clock is
@@ -196,6 +227,7 @@ void Tape::backward_profiled(int32_t from) {
 
 void Tape::clear() {
   nodes_.clear();
+  overwrite_params_.clear();
   input_ids_.clear();
   arena_.reset();
 }

@@ -7,8 +7,11 @@
 // something flows into a node and accumulate, so a value used twice gets both contributions.
 //
 // Parameters live outside the tape: tape.param(value, grad) records a leaf that reads the
-// parameter's storage and accumulates into its gradient buffer. clear() drops all nodes and
-// recycles the arena; a step that repeats the previous one allocates nothing on the heap.
+// parameter's storage and accumulates into its gradient buffer. With ParamGrad::kOverwrite the
+// buffer need not be zeroed first (PyTorch's zero_grad(set_to_none=True)): backward() replaces
+// its contents with this tape's gradient, the first op to reach it writing instead of adding, and
+// zeroes it if nothing does. clear() drops all nodes and recycles the arena; a step that repeats
+// the previous one allocates nothing on the heap.
 //
 // Writing an op (see ops_elementwise.cpp for the pattern):
 //   Var out = tape.record("name", out_shape, {a, b}, &backward_fn);   // allocates out.value
@@ -34,6 +37,12 @@ PONY_NS_BEGIN
 class Tape;
 struct Node;
 using BackwardFn = void (*)(Tape& tape, const Node& node);
+
+// How a parameter's gradient buffer receives this tape's gradient (Tape::param).
+enum class ParamGrad : uint8_t {
+  kAccumulate,  // added to what the buffer holds (zero it before the step)
+  kOverwrite,   // backward() replaces the contents; before it, the buffer holds what it held
+};
 
 struct Node {
   static constexpr int kAttrBytes = 48;
@@ -81,9 +90,18 @@ class Tape {
   Var constant(const Shape& shape, const real* data);         // copied; no gradient
   Var scalar(real v);                                         // 0-dim constant
   Var input(const Tensor& t, bool requires_grad = true);      // copied; gradient kept on the tape
-  // A parameter: reads `value` in place and accumulates its gradient into `grad` (same numel).
-  Var param(const Shape& shape, const real* value, real* grad);
-  Var param(const Tensor& value, Tensor& grad);
+  // A parameter: reads `value` in place; its gradient goes into `grad` (same numel) as `mode` says,
+  // by default as set_param_grad() says. In kOverwrite mode a second binding of the same buffers
+  // returns the first Var (two leaves sharing a buffer could not both overwrite it); binding
+  // `grad` with other values is an error.
+  Var param(const Shape& shape, const real* value, real* grad) { return param(shape, value, grad, param_grad_); }
+  Var param(const Shape& shape, const real* value, real* grad, ParamGrad mode);
+  Var param(const Tensor& value, Tensor& grad) { return param(value, grad, param_grad_); }
+  Var param(const Tensor& value, Tensor& grad, ParamGrad mode);
+  // The mode of param() calls that name none (ParamStore::bind's), kAccumulate until set; kept
+  // across clear().
+  void set_param_grad(ParamGrad mode) { param_grad_ = mode; }
+  ParamGrad param_grad() const { return param_grad_; }
 
   // For op implementations: appends a node with an uninitialised output of `shape`.
   // The node needs a gradient if grad mode is on and any input needs one; otherwise `backward`
@@ -135,7 +153,10 @@ class Tape {
  private:
   Var push_leaf(const char* op, const Shape& shape, bool requires_grad);
   void backward_profiled(int32_t from);  // the sweep with per-part timing (a profile session is open)
+  void zero_unreached_params();          // kOverwrite parameters no gradient reached: zeroed
   std::vector<Node> nodes_;
+  std::vector<int32_t> overwrite_params_;  // ids of the kOverwrite parameter leaves
+  ParamGrad param_grad_ = ParamGrad::kAccumulate;
   std::vector<int32_t> input_ids_;
   Arena arena_;
 };

@@ -1,7 +1,8 @@
 // bench_mlp.cpp: mlp_fwd_bwd, one training step's forward and backward of the MLP
 // 3 -> 256 -> ReLU -> 256 -> ReLU -> 4 on 4096 points with loss mean(out^2), in ms.
 // Parameters (PyTorch's Linear layout and initialisation) live outside the tape and are bound with
-// tape.param each run; the tape is cleared and reused, and gradients are zeroed, as in a step.
+// tape.param each run, in ParamGrad::kOverwrite mode (the peer's zero_grad(set_to_none=True)):
+// backward replaces the gradients, so nothing zeroes them; the tape is cleared and reused.
 // Peer: PyTorch in the same session (bench/peers/torch_bench.py), else its figure recorded on
 // this machine kind (10.1-10.7 ms on 2 threads, ANCHORS.md). Goal: at most 0.6 of PyTorch.
 // The figure is the library's MLP path: nn's fused linear + bias + ReLU nodes (linear_act). The
@@ -35,12 +36,9 @@ Result bench_mlp_fwd_bwd(const Context& ctx) {
   const Tensor x = Tensor::randn(Shape{kPoints, 3}, rng);
   Tape tape;
   real loss_value = 0;
+  tape.set_param_grad(ParamGrad::kOverwrite);  // backward writes dW and db whole: no zero fill
   auto step = [&](bool fused) {
     tape.clear();
-    for (int l = 0; l < 3; ++l) {
-      gw[l].fill(0);
-      gb[l].fill(0);
-    }
     Var h = tape.constant(x);
     for (int l = 0; l < 3; ++l) {
       const Var wl = tape.param(w[l], gw[l]), bl = tape.param(b[l], gb[l]);

@@ -6,7 +6,6 @@
 #include <string>
 
 #include "autodiff/ops.h"
-#include "autodiff/thread_pool.h"
 
 PONY_NS_BEGIN
 
@@ -23,15 +22,11 @@ TransformerFwdBwd::TransformerFwdBwd(const TransformerBenchConfig& c) : c_(c), t
   for (int l = 0; l < c.layers; ++l) layers_.emplace_back(s.scope(std::to_string(l)), o, rng);
   store_.finalize();
   x_ = Tensor::randn(Shape{c.batch, c.seq, c.d_model}, rng);
+  tape_.set_param_grad(ParamGrad::kOverwrite);
 }
 
 real TransformerFwdBwd::step() {
-  // zero_grad, split across the pool (12.6 MB of gradients is a millisecond on one thread).
-  const std::span<real> g = store_.grads();
-  ThreadPool::global().parallel_for(0, static_cast<int64_t>(g.size()), int64_t(1) << 18, [&](int64_t b, int64_t e) {
-    std::fill(g.begin() + b, g.begin() + e, real(0));
-  });
-  tape_.clear();
+  tape_.clear();  // no zero_grad: the parameters are bound with ParamGrad::kOverwrite
   Var h = tape_.constant(x_);
   for (const auto& layer : layers_) h = layer.forward(tape_, h);
   const Var loss = mean(square(h));

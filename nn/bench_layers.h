@@ -2,8 +2,9 @@
 //
 // Workload (the same as ../shared/peers/torch_peer.py): a 4-layer post-LN TransformerEncoder,
 // d_model 256, 4 heads, dim_feedforward 1024, dropout 0, PyTorch's default activation (ReLU),
-// batch_first input [8, 10, 256] (no gradient), loss mean(out^2); one step = zero the gradients,
-// clear the tape, forward, backward. Parameters live in a ParamStore, bound each step.
+// batch_first input [8, 10, 256] (no gradient), loss mean(out^2); one step = clear the tape,
+// forward, backward. Parameters live in a ParamStore, bound each step with ParamGrad::kOverwrite:
+// backward writes their gradients whole, so no zero fill (the peer's zero_grad(set_to_none=True)).
 #pragma once
 #include <memory>
 #include <vector>

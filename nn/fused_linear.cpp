@@ -216,7 +216,7 @@ real* transpose_weight(Tape& t, const real* W, int64_t O, int64_t I) {
 }
 
 void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const real* X, const real* W, real* gx,
-                       real beta_x, real* gw, real* gb) {
+                       real beta_x, real* gw, real beta_w, real* gb) {
   const int64_t R = at.R, I = at.I, O = at.O;
   const int64_t blocks = (R + kBlockRows - 1) / kBlockRows;
   const real* Wt = gx ? transpose_weight(t, W, O, I) : nullptr;
@@ -238,7 +238,10 @@ void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const
   }
   if (gw)
     for (int64_t o = 0; o < O; ++o)
-      for (int64_t i = 0; i < I; ++i) gw[o * I + i] += part[i * O + o];
+      for (int64_t i = 0; i < I; ++i) {
+        real& g = gw[o * I + i];
+        g = beta_w == real(0) ? part[i * O + o] : g + part[i * O + o];  // a fresh buffer is not read
+      }
   if (gb)
     for (int64_t o = 0; o < O; ++o) gb[o] += part[I * O + o];
 }
@@ -282,14 +285,19 @@ void linear_act_backward(Tape& t, const Node& n) {
   bool gx_fresh = false;
   real* gx = x_distinct ? t.grad_for_overwrite(ix, gx_fresh) : t.grad_of(ix);
   const real beta_x = gx_fresh ? real(0) : real(1);
-  real* gw = t.input_grad(n, 1);
-  real* gb = at.has_b ? t.input_grad(n, 2) : nullptr;
+  // dW and db are written whole too: a parameter bound with ParamGrad::kOverwrite (no zero_grad)
+  // comes fresh to its first writer. x doubling as w was taken above and is not fresh again.
+  bool gw_fresh = false, gb_fresh = false;
+  real* gw = t.grad_for_overwrite(t.input_id(n, 1), gw_fresh);
+  real* gb = at.has_b ? t.grad_for_overwrite(t.input_id(n, 2), gb_fresh) : nullptr;
+  if (gb && gb_fresh) std::fill(gb, gb + O, real(0));  // O floats: sums below add into it
+  const real beta_w = gw_fresh ? real(0) : real(1);
   if (!gx && !gw && !gb) return;
   const real* X = t.input(n, 0).value;
   const real* W = t.input(n, 1).value;
   const real* dz = n.grad;
   if (is_small_in(R, I, O)) {
-    small_in_backward(t, at, n, X, W, gx, beta_x, gw, gb);
+    small_in_backward(t, at, n, X, W, gx, beta_x, gw, beta_w, gb);
     return;
   }
   real* buf = at.act != Activation::kNone ? t.alloc(R * O) : nullptr;
@@ -302,7 +310,7 @@ void linear_act_backward(Tape& t, const Node& n) {
     if (buf) make_dz_and_bias_grad(t, at, n, buf, gb);
     else if (gb) add_column_sums(dz, R, O, gb);
     if (gx) gemm(false, false, R, I, O, real(1), dz, O, W, I, beta_x, gx, I);
-    if (gw) gemm(true, false, O, I, R, real(1), dz, O, X, I, real(1), gw, I);
+    if (gw) gemm(true, false, O, I, R, real(1), dz, O, X, I, beta_w, gw, I);
     return;
   }
   // Short: dz first (only with an activation; otherwise it is the incoming gradient), then ONE
@@ -322,7 +330,7 @@ void linear_act_backward(Tape& t, const Node& n) {
       int64_t o0, o1;
       unit_range(O, uo, u, o0, o1);
       if (o0 >= o1) return;
-      if (gw) gemm_serial(true, false, o1 - o0, I, R, real(1), dz + o0, O, X, I, real(1), gw + o0 * I, I);
+      if (gw) gemm_serial(true, false, o1 - o0, I, R, real(1), dz + o0, O, X, I, beta_w, gw + o0 * I, I);
       if (gb)
         for (int64_t r = 0; r < R; ++r)
           for (int64_t c = o0; c < o1; ++c) gb[c] += dz[r * O + c];

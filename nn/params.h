@@ -141,8 +141,8 @@ class ParamStore {
   std::span<const real> grads() const;
   int64_t numel() const;  // sum of parameter sizes, without padding
 
-  // A leaf on `tape` that reads the parameter in place and accumulates into its gradient (none
-  // when frozen).
+  // A leaf on `tape` that reads the parameter in place and adds into its gradient, or replaces
+  // it when the tape's set_param_grad is ParamGrad::kOverwrite (none when frozen).
   Var bind(Tape& tape, Param& p);
   Var bind(Tape& tape, std::string_view name) { return bind(tape, get(name)); }
 

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <functional>
+#include <limits>
 #include <new>
 #include <string>
 #include <vector>
@@ -175,6 +176,41 @@ TEST(Tape, ParameterUsedTwiceAccumulatesIntoItsGradBuffer) {
   Var h = S * S + S;  // dh/ds = 2s + 1 = 4
   tape.backward(h);
   EXPECT_EQ(gs.item(), real(4));
+}
+
+// pony::ParamGrad::kOverwrite (zero_grad(set_to_none=True)): the buffers start as junk, NaN included,
+// and after backward hold exactly this tape's gradient; a second binding of the same buffers is
+// the same leaf; a parameter no gradient reaches is zeroed. Binding the buffer with other values
+// is an error, and an explicit kAccumulate binding still adds.
+TEST(Tape, OverwriteParametersNeedNoZeroGrad) {
+  Tensor p(Shape{2}, {3, -2}), q(Shape{2}, {1, 2}), unused(Shape{3}, {1, 1, 1});
+  const real nan = std::numeric_limits<real>::quiet_NaN();
+  Tensor gp(Shape{2}, {nan, 7}), gq(Shape{2}, {nan, nan}), gu(Shape{3}, {5, nan, 6});
+  Tape tape;
+  tape.set_param_grad(pony::ParamGrad::kOverwrite);
+  const real seed[2] = {1, 1};
+  for (int step = 0; step < 2; ++step) {  // the second step starts from the first's gradients
+    tape.clear();
+    Var P1 = tape.param(p, gp), P2 = tape.param(p, gp);
+    EXPECT_EQ(P1.id, P2.id);
+    Var Q = tape.param(q, gq);
+    tape.param(unused, gu);
+    Var f = P1 * real(5) + P2 * P2 * P2 + Q * P1;  // df/dp = 5 + 3p^2 + q = {33, 19}; df/dq = p
+    tape.backward(f, seed);
+    EXPECT_EQ(gp[0], real(33));
+    EXPECT_EQ(gp[1], real(19));
+    EXPECT_EQ(gq[0], real(3));
+    EXPECT_EQ(gq[1], real(-2));
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(gu[i], real(0));
+  }
+  Tensor other(Shape{2}, {0, 0});
+  EXPECT_THROW(tape.param(other, gp), pony::Error);
+  // An explicit kAccumulate binding on the same tape still adds to its buffer.
+  tape.clear();
+  Tensor ga(Shape{2}, {10, 20});
+  tape.backward(tape.param(p, ga, pony::ParamGrad::kAccumulate) * real(2), seed);
+  EXPECT_EQ(ga[0], real(12));
+  EXPECT_EQ(ga[1], real(22));
 }
 
 TEST(Tape, NoGradGuardRecordsNoBackward) {

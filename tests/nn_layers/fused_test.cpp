@@ -9,6 +9,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "autodiff/ops.h"
@@ -177,6 +178,37 @@ TEST(Fused, LinearActSharedInputAddsEveryConsumer) {
     }
     const Outcome ref = run(in, [&](Tape& tt, std::span<const Var> v) { return f(false, tt, v); });
     expect_same(got, ref, "shared input, " + std::to_string(rows) + " rows");
+  }
+}
+
+// Parameters bound with ParamGrad::kOverwrite start with NaN in their gradient buffers: the first
+// linear_act in the backward sweep writes dW and db whole, the second adds, and the result has
+// the same bits as accumulating into zeroed buffers. Tall (GEMM), few-input and short paths.
+TEST(Fused, LinearActOverwritesFreshParameterGradients) {
+  Rng rng(8);
+  for (const auto& [rows, ins, outs] : {std::tuple{600, 64, 48}, std::tuple{700, 3, 40}, std::tuple{40, 64, 512}}) {
+    const Tensor x = Tensor::randn(Shape{rows, ins}, rng);
+    const Tensor w = Tensor::randn(Shape{outs, ins}, rng), b = Tensor::randn(Shape{outs}, rng);
+    auto grads = [&](pony::ParamGrad mode) {
+      const real junk = mode == pony::ParamGrad::kOverwrite ? std::numeric_limits<real>::quiet_NaN() : real(0);
+      Tensor gw(w.shape()), gb(b.shape());
+      gw.fill(junk), gb.fill(junk);
+      Tape t;
+      t.set_param_grad(mode);
+      const Var X = t.constant(x), W = t.param(w, gw), B = t.param(b, gb);
+      const Var y = add(linear_act(X, W, B, Activation::kRelu), linear_act(X, W, Var{}, Activation::kGelu));
+      Rng seed_rng(4);
+      const Tensor seed = Tensor::randn(y.shape(), seed_rng);
+      t.backward(y, seed.data());
+      return std::pair{gw, gb};
+    };
+    const auto [gw0, gb0] = grads(pony::ParamGrad::kAccumulate);
+    const auto [gw1, gb1] = grads(pony::ParamGrad::kOverwrite);
+    const std::string what = std::to_string(rows) + " x " + std::to_string(ins) + " -> " + std::to_string(outs);
+    EXPECT_GT(max_abs(gw0), 0) << what;
+    auto vec = [](const Tensor& g) { return std::vector<real>(g.values().begin(), g.values().end()); };
+    EXPECT_EQ(vec(gw1), vec(gw0)) << what;
+    EXPECT_EQ(vec(gb1), vec(gb0)) << what;
   }
 }
 
