@@ -91,10 +91,10 @@ void mask_row(const Plan& p, int64_t b, int64_t i, real* s) {
     for (int64_t j = i + 1; j < p.Lk; ++j) s[j] = kNegInf;
 }
 
-// Row of scores in, probabilities out; masked (-inf) entries become exactly 0. At least one
-// entry is finite (checked before recording). The max and the sum use independent lanes and the
-// exponentials a loop of their own, so all three vectorise.
-void softmax_row(int64_t n, real* s) {
+// Row of scores in, exponentials exp(s - max) out (masked -inf entries become exactly 0); returns
+// their sum. At least one entry is finite (checked before recording). The max and the sum use
+// independent lanes and the exponentials a loop of their own, so all three vectorise.
+real exp_row(int64_t n, real* s) {
   constexpr int kL = 16;
   real lane[kL];
   for (int l = 0; l < kL; ++l) lane[l] = -std::numeric_limits<real>::infinity();
@@ -112,8 +112,13 @@ void softmax_row(int64_t n, real* s) {
   for (; j < n; ++j) sum += s[j];
   for (int w = kL / 2; w > 0; w /= 2)
     for (int l = 0; l < w; ++l) lane[l] += lane[l + w];
-  const real inv = real(1) / (lane[0] + sum);
-  for (j = 0; j < n; ++j) s[j] *= inv;
+  return lane[0] + sum;
+}
+
+// Row of scores in, probabilities out.
+void softmax_row(int64_t n, real* s) {
+  const real inv = real(1) / exp_row(n, s);
+  for (int64_t j = 0; j < n; ++j) s[j] *= inv;
 }
 
 // Forward of query rows [i0, i1) of one (b, h): their rows of P (at S, (i1 - i0) x Lk; Dbh the
@@ -124,6 +129,10 @@ void forward_rows(const Plan& p, const HeadView& hv, int64_t b, int64_t i0, int6
   real* o = hv.o + i0 * p.ldo;
   const bool big = Lq * Lk >= kGemmScores;
   if (big) gemm_serial(false, true, Lq, Lk, Dh, p.scale, q, p.ldq, hv.k, p.ldk, real(0), S, Lk);
+  // Inference (nothing saved, no dropout) leaves each row of S unnormalised and scales the output
+  // row instead: Dh multiplies per row rather than Lk.
+  const bool defer = big && !p.P && !Dbh;
+  real* inv_sum = defer ? scratch(0, Lq) : nullptr;
   for (int64_t i = 0; i < Lq; ++i) {
     real* s = S + i * Lk;
     if (!big) {
@@ -131,7 +140,14 @@ void forward_rows(const Plan& p, const HeadView& hv, int64_t b, int64_t i0, int6
       for (int64_t j = 0; j < Lk; ++j) s[j] = p.scale * dot(qi, hv.k + j * p.ldk, Dh);
     }
     mask_row(p, b, i0 + i, s);
-    softmax_row(Lk, s);
+    if (defer) inv_sum[i] = real(1) / exp_row(Lk, s);
+    else softmax_row(Lk, s);
+  }
+  if (defer) {
+    gemm_serial(false, false, Lq, Dh, Lk, real(1), S, Lk, hv.v, p.ldv, real(0), o, p.ldo);
+    for (int64_t i = 0; i < Lq; ++i)
+      for (int64_t d = 0; d < Dh; ++d) o[i * p.ldo + d] *= inv_sum[i];
+    return;
   }
   if (big) {
     const real* A = S;
