@@ -90,11 +90,14 @@ constexpr int64_t kShortRows = 256;
 bool is_short(int64_t R, int64_t O) { return R < O && R <= kShortRows; }
 constexpr int64_t kUnitsPerThread = 2;  // a late thread costs at most a fraction of a product
 
-int64_t units_for(double flops, int64_t n) {
+// Units of at least min_tiles 32-wide tiles each. A unit that splits columns (the forward, dx)
+// packs the whole activation matrix for itself, so it should run at least 4 tiles off each pack.
+int64_t units_for(double flops, int64_t n, int64_t min_tiles = 1) {
   if (flops < kSplitFlops) return 1;
   const int64_t tiles = (n + 31) / 32;
-  return std::max<int64_t>(1, std::min<int64_t>(tiles, kUnitsPerThread * ThreadPool::global().size()));
+  return std::max<int64_t>(1, std::min<int64_t>(tiles / min_tiles, kUnitsPerThread * ThreadPool::global().size()));
 }
+constexpr int64_t kColumnUnitTiles = 4;
 
 // Unit u of [0, n) in `units` pieces, boundaries on multiples of 32 (the kernel's tile width).
 inline void unit_range(int64_t n, int64_t units, int64_t u, int64_t& b, int64_t& e) {
@@ -324,7 +327,7 @@ void linear_act_backward(Tape& t, const Node& n) {
       fill_dz(0, R, o0, o1);
     });
   const int64_t uo = gw || gb ? units_o : 0;
-  const int64_t ui = gx ? units_for(flops, I) : 0;
+  const int64_t ui = gx ? units_for(flops, I, kColumnUnitTiles) : 0;
   run_units(uo + ui, [&](int64_t u) {
     if (u < uo) {
       int64_t o0, o1;
@@ -430,7 +433,7 @@ Var linear_act(Var x, Var w, Var b, Activation act, real slope) {
     gemm(false, true, R, O, I, real(1), X, I, Wp, I, real(0), Y, O, plain ? nullptr : &ep);
     return y;
   }
-  const int64_t units = units_for(2.0 * double(R) * double(I) * double(O), O);
+  const int64_t units = units_for(2.0 * double(R) * double(I) * double(O), O, kColumnUnitTiles);
   run_units(units, [&](int64_t u) {
     int64_t o0, o1;
     unit_range(O, units, u, o0, o1);
