@@ -28,7 +28,9 @@ function(pony_add_library name)
       target_compile_definitions(${target} PUBLIC PONY_DOUBLE)
     endif()
     if(PONY_NATIVE)
-      target_compile_options(${target} PRIVATE -march=native)
+      # GCC vectorises with 256-bit registers on AVX-512 machines unless told otherwise; the
+      # elementwise loops (activations, softmax, shading) run twice as wide with 512.
+      target_compile_options(${target} PRIVATE -march=native -mprefer-vector-width=512)
     endif()
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wno-unused-parameter)
     foreach(dep IN LISTS ARG_DEPS)
