@@ -13,7 +13,8 @@
 // once (by the pool, into the caller's buffer), or, when that packed B would not fit in L2, into
 // units of 768 columns by up to 112 rows; a short C into units of up to 64 or 128 columns, each
 // packing its own operands. Threads claim units from a counter, so a thread the OS has
-// descheduled does not hold the product up. Deep products with a small C (weight gradients) are cut along K instead (run_segments).
+// descheduled does not hold the product up. Deep products with a small C (weight gradients) are
+// cut along K instead (run_segments).
 // Each element of C is summed in the same order whoever computes it: the bits do not depend on
 // PONY_THREADS or on timing. An optional epilogue (gemm.h) runs on each block of C as it becomes
 // final, on the thread that computed it.
@@ -341,11 +342,11 @@ void run_block(const Problem& p, int64_t m0, int64_t m1, int64_t n0, int64_t n1)
   }
 }
 
-// Rows m0:m1 and columns n0:n1 (n0 a multiple of NC) of C, from all of B packed at shared (K block
-// at pc starts at pc * npad, NC-column blocks at (jc / NC) * kc * NC within it). The unit's micro-panels of A are
-// packed once per K block and kept for every column block (a product wider than NC, such as a
-// ViT's qkv or MLP projection, would otherwise pack them once per column block). Each element of C
-// still adds its K blocks in order.
+// Rows m0:m1 and columns n0:n1 (n0 a multiple of NC) of C, from all of B packed at shared (K
+// block at pc starts at pc * npad, NC-column blocks at (jc / NC) * kc * NC within it). The unit's
+// micro-panels of A are packed once per K block and kept for every column block (a product wider
+// than NC, such as a ViT's qkv or MLP projection, would otherwise pack them once per column
+// block). Each element of C still adds its K blocks in order.
 void run_rows(const Problem& p, const float* shared, int64_t npad, int64_t m0, int64_t m1, int64_t n0, int64_t n1) {
   const int64_t panels = (m1 - m0 + MR - 1) / MR;
   float* ap = pack_buffers().a.get(size_t(panels * MR * p.kstep));
@@ -463,8 +464,10 @@ void run_segments(const Problem& p, int64_t segments, bool parallel) {
     }
     finish_block(p, i0, i1, 0, p.N);
   };
-  if (parallel) pool.parallel_for(0, p.M, std::max<int64_t>(1, 8192 / p.N), [&](int64_t b, int64_t e) { reduce_rows(b, e); });
-  else reduce_rows(0, p.M);
+  if (parallel)
+    pool.parallel_for(0, p.M, std::max<int64_t>(1, 8192 / p.N), [&](int64_t b, int64_t e) { reduce_rows(b, e); });
+  else
+    reduce_rows(0, p.M);
 }
 
 void avx512_gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, float alpha, const float* A,

@@ -13,9 +13,10 @@
 PONY_NS_BEGIN
 
 // Called on each block of C once its values are final: rows [r0, r1), columns [c0, c1). Blocks
-// are disjoint, cover C once, and are called on whichever thread computed them, while the block
-// is still in that core's cache, so a pass over C (bias, activation) costs no extra trip through
-// memory. Blocks are at most a few dozen rows by a few hundred columns.
+// are disjoint, cover C once, and are called on whichever thread computed them, right after it
+// did, so a pass over C (bias, activation) finds the block in cache: usually one micro-panel of
+// 14 rows by up to 768 columns (blocks of rows after a K-split product's partials are added; in
+// the double build, the Eigen block each thread computed).
 struct GemmEpilogue {
   void (*fn)(void* ctx, int64_t r0, int64_t r1, int64_t c0, int64_t c1);
   void* ctx;
@@ -23,7 +24,8 @@ struct GemmEpilogue {
 };
 
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A, int64_t lda,
-          const real* B, int64_t ldb, real beta, real* C, int64_t ldc, const GemmEpilogue* epilogue = nullptr);
+          const real* B, int64_t ldb, real beta, real* C, int64_t ldc,
+          const GemmEpilogue* epilogue = nullptr);
 
 // Single-threaded variant (for callers that parallelise at a coarser level).
 void gemm_serial(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, real alpha, const real* A,

@@ -93,7 +93,7 @@ class Tape {
   // A parameter: reads `value` in place; its gradient goes into `grad` (same numel) as `mode` says,
   // by default as set_param_grad() says. In kOverwrite mode a second binding of the same buffers
   // returns the first Var (two leaves sharing a buffer could not both overwrite it); binding
-  // `grad` with other values is an error.
+  // `grad` with other values is an error. Do not bind one buffer in both modes on one tape.
   Var param(const Shape& shape, const real* value, real* grad) { return param(shape, value, grad, param_grad_); }
   Var param(const Shape& shape, const real* value, real* grad, ParamGrad mode);
   Var param(const Tensor& value, Tensor& grad) { return param(value, grad, param_grad_); }

@@ -256,7 +256,8 @@ void make_dz_and_bias_grad(Tape& t, const FusedLinearAttrs& at, const Node& n, r
   const int64_t R = at.R, O = at.O;
   const int64_t blocks = (R + kBlockRows - 1) / kBlockRows;
   real* part = gb ? t.alloc(blocks * O) : nullptr;
-  ThreadPool::global().parallel_for(0, blocks, std::max<int64_t>(1, kGrain / (kBlockRows * O)), [&](int64_t b0, int64_t b1) {
+  const int64_t grain = std::max<int64_t>(1, kGrain / (kBlockRows * O));
+  ThreadPool::global().parallel_for(0, blocks, grain, [&](int64_t b0, int64_t b1) {
     for (int64_t b = b0; b < b1; ++b) {
       const int64_t r0 = b * kBlockRows, r1 = std::min(R, r0 + kBlockRows);
       dispatch(at.act, [&]<Activation A>() { make_dz<A>(dz, n.grad, n.value, at.z, O, at.slope, r0, r1, 0, O); });

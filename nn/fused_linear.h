@@ -5,10 +5,11 @@
 // each block of y as it completes, while it is in cache. Backward forms dz = dy * act'(.) once
 // (summing db on the way) and runs the two products dx = dz W and dW = dz^T x. With at most 16
 // inputs (a coordinate MLP's first layer) there is no GEMM: y is formed row by row, and the
-// backward sums dW, db and dx from each row of dz without storing dz. Only GELU keeps the pre-activation z (in the tape's arena); the other
-// activations take their derivative from the output y (ReLU/LeakyReLU from its sign, sigmoid and
-// tanh from y itself), so they save nothing. In float, GELU evaluates erf and exp with the
-// vectorisable fused_math.h functions (within 2 ulp of libm).
+// backward sums dW, db and dx from each row of dz without storing dz. Only GELU keeps the
+// pre-activation z (in the tape's arena); the other activations take their derivative from the
+// output y (ReLU/LeakyReLU from its sign, sigmoid and tanh from y itself), so they save nothing.
+// In float, GELU evaluates erf and exp with the vectorisable fused_math.h functions (within 2 ulp
+// of libm).
 #pragma once
 #include <string_view>
 
