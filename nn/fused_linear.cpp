@@ -30,8 +30,10 @@ constexpr real kInvSqrt2Pi = real(0.3989422804014327);
 constexpr real kSqrt2OverPi = real(0.7978845608028654);
 
 struct FusedLinearAttrs {
-  real* z;  // pre-activation [R, O], saved for GELU only
-  int64_t R, I, O;
+  real* z;         // pre-activation [R, O], saved for GELU only
+  const real* wt;  // W^T [I, O] of the few-input path (its forward's), for dx; else null
+  int64_t R;
+  int32_t I, O;    // shape dims are int32 (shape.h); keeps the attrs in Node::kAttrBytes in double
   real slope;
   Activation act;
   bool has_b;
@@ -210,6 +212,16 @@ void small_in_backward_block(const real* G, const real* Y, const real* Zs, const
   }
 }
 
+// Block partials part[b * n, +n) summed in block order into part[0, n) (the bits do not depend on
+// the thread count that filled them).
+void sum_block_partials(real* part, int64_t blocks, int64_t n) {
+  for (int64_t j = 0; j < n; ++j) {
+    real s = 0;
+    for (int64_t b = 0; b < blocks; ++b) s += part[b * n + j];
+    part[j] = s;
+  }
+}
+
 // W [O, I] -> W^T [I, O] in the tape's arena.
 real* transpose_weight(Tape& t, const real* W, int64_t O, int64_t I) {
   real* Wt = t.alloc(I * O);
@@ -218,11 +230,11 @@ real* transpose_weight(Tape& t, const real* W, int64_t O, int64_t I) {
   return Wt;
 }
 
-void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const real* X, const real* W, real* gx,
-                       real beta_x, real* gw, real beta_w, real* gb) {
+void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const real* X, real* gx, real beta_x,
+                       real* gw, real beta_w, real* gb) {
   const int64_t R = at.R, I = at.I, O = at.O;
   const int64_t blocks = (R + kBlockRows - 1) / kBlockRows;
-  const real* Wt = gx ? transpose_weight(t, W, O, I) : nullptr;
+  const real* Wt = gx ? at.wt : nullptr;
   real* part = t.alloc(blocks * (I + 1) * O);
   real* dz = t.alloc(blocks * O);  // one row of dz per block
   ThreadPool::global().parallel_for(0, blocks, 1, [&](int64_t b0, int64_t b1) {
@@ -234,11 +246,7 @@ void small_in_backward(Tape& t, const FusedLinearAttrs& at, const Node& n, const
       });
     }
   });
-  for (int64_t j = 0; j < (I + 1) * O; ++j) {
-    real s = 0;
-    for (int64_t b = 0; b < blocks; ++b) s += part[b * (I + 1) * O + j];
-    part[j] = s;
-  }
+  sum_block_partials(part, blocks, (I + 1) * O);
   if (gw)
     for (int64_t o = 0; o < O; ++o)
       for (int64_t i = 0; i < I; ++i) {
@@ -271,11 +279,8 @@ void make_dz_and_bias_grad(Tape& t, const FusedLinearAttrs& at, const Node& n, r
     }
   });
   if (!part) return;
-  for (int64_t c = 0; c < O; ++c) {
-    real s = 0;
-    for (int64_t b = 0; b < blocks; ++b) s += part[b * O + c];
-    gb[c] += s;
-  }
+  sum_block_partials(part, blocks, O);
+  for (int64_t c = 0; c < O; ++c) gb[c] += part[c];
 }
 
 
@@ -301,7 +306,7 @@ void linear_act_backward(Tape& t, const Node& n) {
   const real* W = t.input(n, 1).value;
   const real* dz = n.grad;
   if (is_small_in(R, I, O)) {
-    small_in_backward(t, at, n, X, W, gx, beta_x, gw, beta_w, gb);
+    small_in_backward(t, at, n, X, gx, beta_x, gw, beta_w, gb);
     return;
   }
   real* buf = at.act != Activation::kNone ? t.alloc(R * O) : nullptr;
@@ -410,14 +415,15 @@ Var linear_act(Var x, Var w, Var b, Activation act, real slope) {
                     : t.record("linear_act", ys, {x, w}, &linear_act_backward);
   const bool saving = y.requires_grad();
   real* Z = saving && keeps_z(act) ? t.alloc(R * O) : nullptr;
-  t.attrs<FusedLinearAttrs>(y) = {Z, R, I, O, slope, act, b.valid()};
   real* Y = y.data();
   const real* X = x.data();
   const real* Wp = w.data();
   const real* bias = b.valid() ? b.data() : nullptr;
   const bool plain = act == Activation::kNone && !bias;
-  if (is_small_in(R, I, O)) {
-    const real* Wt = transpose_weight(t, Wp, O, I);
+  const bool small_in = is_small_in(R, I, O);
+  const real* Wt = small_in ? transpose_weight(t, Wp, O, I) : nullptr;  // the backward's dx reuses it
+  t.attrs<FusedLinearAttrs>(y) = {Z, Wt, R, int32_t(I), int32_t(O), slope, act, b.valid()};
+  if (small_in) {
     for_rows(R, O, [&](int64_t r0, int64_t r1) {
       dispatch(act, [&]<Activation A>() { small_in_forward_rows<A>(X, Wt, bias, Y, Z, I, O, slope, r0, r1); });
     });
