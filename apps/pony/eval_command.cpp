@@ -23,6 +23,7 @@ void print_help() {
   std::printf(
       "usage: pony eval --model RUN|CHECKPOINT --data DIR --out metrics.json [--split test]\n"
       "                 [--motion [--samples N] [--seed S] [--frames T] [--strength-samples K]]\n"
+      "                 [--fit-angles STEPS [--fit-lr LR]]\n"
       "Reconstructs every frame of the split and of the training split (which fits the joint-to-\n"
       "keypoint maps of the velocity and 3D errors) and writes metrics.json with mask_iou, pck,\n"
       "velocity_error, kp3d_error, azimuth_error_deg, angles (how much the predicted body and leg\n"
@@ -38,7 +39,13 @@ void print_help() {
       "  --samples N generated sequences per generator (default 100)\n"
       "  --seed S    sampling seed (default 0)\n"
       "  --frames T  window length (default: the shortest test sequence, at most 10)\n"
-      "  --strength-samples K  rendered sequences per generator for motion strength (default 16)\n");
+      "  --strength-samples K  rendered sequences per generator for motion strength (default 16)\n"
+      "  --fit-angles STEPS  articulation headroom, a diagnostic: each evaluated frame's bone angles\n"
+      "              are fitted to its own mask, features and colours by STEPS Adam steps on the\n"
+      "              training losses, the model fixed, within the network's angle constraints (the\n"
+      "              training split, which fits the keypoint maps, is predicted as usual); the\n"
+      "              metrics then say what a better articulation network could reach with this shape\n"
+      "  --fit-lr LR Adam's step on the raw angles (default 0.3; tanh(0.1 raw) x 60 degrees)\n");
 }
 
 }  // namespace
@@ -48,7 +55,8 @@ int eval_main(const std::vector<std::string>& argv) {
     print_help();
     return 0;
   }
-  Args args(argv, {"motion"}, {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples"},
+  Args args(argv, {"motion"}, {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples", "fit-angles",
+             "fit-lr"},
             "eval");
   args.reject_positional();
   const auto model_path = args.get("model"), data_dir = args.get("data"), out = args.get("out");
@@ -58,6 +66,15 @@ int eval_main(const std::vector<std::string>& argv) {
   const bool motion = args.has("motion");
   PONY_CHECK(motion || !(args.has("samples") || args.has("seed") || args.has("frames") || args.has("strength-samples")),
              "pony eval: --samples, --seed, --frames and --strength-samples need --motion");
+  train::PredictOptions fit;
+  fit.fit_angle_steps = args.get_int("fit-angles", 0);
+  fit.fit_angle_lr = args.get_double("fit-lr", fit.fit_angle_lr);
+  PONY_CHECK(fit.fit_angle_steps >= 0 && fit.fit_angle_steps <= 100000, "pony eval: --fit-angles ",
+             fit.fit_angle_steps, ", expected 0 to 100000");
+  PONY_CHECK(fit.fit_angle_lr > 0 && fit.fit_angle_lr < 1e3, "pony eval: --fit-lr ", fit.fit_angle_lr,
+             ", expected a positive step below 1000");
+  PONY_CHECK(args.has("fit-angles") || !args.has("fit-lr"), "pony eval: --fit-lr needs --fit-angles");
+  PONY_CHECK(!(motion && fit.fit_angle_steps > 0), "pony eval: --fit-angles and --motion do not combine");
   eval::MotionEvalOptions motion_options;
   motion_options.samples = args.get_int("samples", motion_options.samples);
   motion_options.frames = args.get_int("frames", motion_options.frames);
@@ -83,7 +100,7 @@ int eval_main(const std::vector<std::string>& argv) {
   PONY_CHECK(!motion || m.model->has_vae(), "pony eval --motion: checkpoint ", m.checkpoint.string(),
              " has no motion VAE (no vae.* parameters); train stage 2 first");
   const auto train_predictions = train::predict_split(*m.model, m.iter, *data_dir, "train");
-  const auto predictions = train::predict_split(*m.model, m.iter, *data_dir, split);
+  const auto predictions = train::predict_split(*m.model, m.iter, *data_dir, split, fit);
   const eval::EvalReport report = eval::evaluate(train_predictions, train_truths, predictions, truths, {}, split);
   if (motion) {
     const eval::MotionEvalResult mr = eval::evaluate_motion(*m.model, m.iter, *data_dir, split, train_predictions,

@@ -63,7 +63,8 @@ const MotionVAE& PonymationModel::vae() const {
   return *vae_;
 }
 
-Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training) {
+Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training,
+                                            const ArticulateFn& articulate) {
   PONY_CHECK(batch.H == config_.render.image_size && batch.W == config_.render.image_size, "model: frames are ",
              batch.W, "x", batch.H, ", the config renders ", config_.render.image_size, "x",
              config_.render.image_size, " (render.image_size)");
@@ -87,7 +88,8 @@ Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch,
   const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
   r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);
   part.switch_to(profile::Part::kDeform);
-  r.meshes = shape_forward(pv, *shape_, r.base, r.encoder, r.viewpoint.w2c, perspective_, batch.B, batch.T, iter);
+  r.meshes = shape_forward(pv, *shape_, r.base, r.encoder, r.viewpoint.w2c, perspective_, batch.B, batch.T, iter,
+                           nullptr, articulate);
   part.switch_to(profile::Part::kRaster);
   r.render = render(pv, *appearance_, r.meshes.posed, r.base, r.viewpoint.w2c, r.encoder.feat_out, config_.render,
                     perspective_);

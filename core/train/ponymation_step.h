@@ -46,8 +46,10 @@ class PonymationModel : public StepModel {
   ParamStore& params() override { return store_; }
   StepResult step(Tape& tape, const FrameBatch& batch, int64_t iter) override;
 
-  // The forward pass alone; `training` jitters the grid (with the context's RNG).
-  Reconstruction reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training);
+  // The forward pass alone; `training` jitters the grid (with the context's RNG). `articulate`, if
+  // given, supplies the bone angles instead of the articulation network (shape_forward).
+  Reconstruction reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training,
+                             const ArticulateFn& articulate = nullptr);
 
   const config::RunConfig& config() const { return config_; }
   const Perspective& perspective() const { return perspective_; }

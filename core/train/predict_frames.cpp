@@ -9,6 +9,7 @@
 #include "core/data/clip_loader.h"
 #include "core/data/dataset_scan.h"
 #include "core/eval/azimuth.h"
+#include "core/model/losses.h"
 #include "core/train/checkpoints.h"
 #include "core/train/stack_clips.h"
 #include "nn/checkpoint.h"
@@ -70,9 +71,71 @@ FrameBatch select_frames(const FrameBatch& in, const std::vector<int64_t>& rows)
 
 }  // namespace
 
+Tensor raw_from_angles(const Tensor& angles, const AngleConstraints& constraints) {
+  const Tensor scale = angle_constraint_scale(constraints);
+  Tensor raw(angles.shape());
+  const int64_t per = scale.numel();
+  for (int64_t i = 0; i < angles.numel(); ++i) {
+    const double s = double(scale.data()[i % per]);
+    const double u = s != 0 ? std::clamp(double(angles.data()[i]) / s, -0.999, 0.999) : 0.0;
+    raw.data()[i] = real(std::atanh(u) / 0.1);
+  }
+  return raw;
+}
+
+AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch& frames, const Tensor& raw_start,
+                         int steps, double lr) {
+  const int64_t N = frames.frames();
+  PONY_CHECK(raw_start.shape() == Shape({N, 20, 3}), "fit_bone_angles: raw angles ", raw_start.shape().str(),
+             ", expected [", N, ",20,3]");
+  PONY_CHECK(steps >= 0 && lr > 0, "fit_bone_angles: steps ", steps, " and lr ", lr, " must be >= 0 and positive");
+  // Only the angles need a gradient: the model's parameters are bound as constants meanwhile.
+  std::vector<Param*> was_trainable;
+  for (Param* p : model.params().under(""))
+    if (!p->frozen()) was_trainable.push_back(p);
+  model.params().freeze("");
+  const AngleConstraints constraints = model.shape().articulation.options().constraints;
+  Tensor p_selected(Shape{N});
+  std::fill_n(p_selected.data(), N, real(0.25));  // 4 p = 1: every frame counts as it is
+  AngleFit fit;
+  fit.raw = raw_start;
+  // Plain Adam (betas 0.9, 0.999, eps 1e-8); the last step's loss is measured after it.
+  std::vector<double> m(size_t(fit.raw.numel()), 0.0), v(size_t(fit.raw.numel()), 0.0);
+  for (int step = 1; step <= steps + 1; ++step) {
+    Tape tape;
+    Var leaf = tape.input(fit.raw);
+    const Reconstruction r = model.reconstruct(tape, frames, iter, false, [&](const PosingState&) {
+      return constrain_bone_angles(leaf, constraints);
+    });
+    LossInputs in;
+    in.batch = &frames;
+    in.render = &r.render;
+    in.p_selected = p_selected;
+    const LossResult losses = compute_losses(in, model.config().loss);
+    const double loss = double(losses.total.value().item());
+    if (step == 1) fit.first_loss = loss;
+    fit.last_loss = loss;
+    if (step > steps) break;
+    tape.backward(losses.total);
+    const Tensor g = leaf.grad_tensor();
+    const double c1 = 1 - std::pow(0.9, step), c2 = 1 - std::pow(0.999, step);
+    for (int64_t i = 0; i < fit.raw.numel(); ++i) {
+      const double gi = double(g.data()[i]);
+      m[size_t(i)] = 0.9 * m[size_t(i)] + 0.1 * gi;
+      v[size_t(i)] = 0.999 * v[size_t(i)] + 0.001 * gi * gi;
+      fit.raw.data()[i] -= real(lr * (m[size_t(i)] / c1) / (std::sqrt(v[size_t(i)] / c2) + 1e-8));
+    }
+  }
+  for (Param* p : was_trainable) model.params().unfreeze(p->name());
+  return fit;
+}
+
 std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t iter, const fs::path& root,
-                                                 const std::string& split, int batch) {
+                                                 const std::string& split, const PredictOptions& options) {
+  const int batch = options.batch;
   PONY_CHECK(batch >= 1, "predict_split: batch must be at least 1");
+  PONY_CHECK(options.fit_angle_steps >= 0 && options.fit_angle_lr > 0,
+             "predict_split: fit_angle_steps must be >= 0 and fit_angle_lr positive");
   data::ScanOptions so;
   so.features_optional = true;
   const data::DatasetIndex index = data::scan_dataset(root, split, so);
@@ -104,9 +167,24 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
       rows.push_back(int64_t(k) * 2 + j.row);
     }
     const FrameBatch fb = select_frames(stack_clips(clips), rows);
+    Tensor fitted;
+    if (options.fit_angle_steps > 0) {
+      Tensor start;
+      {
+        Tape tape;
+        NoGradGuard ng;
+        const Reconstruction r0 = model.reconstruct(tape, fb, iter, false);
+        const AngleConstraints c = model.shape().articulation.options().constraints;
+        start = r0.meshes.angles.valid() ? raw_from_angles(r0.meshes.angles.value(), c)
+                                         : Tensor::zeros(Shape{fb.frames(), 20, 3});
+      }
+      fitted = fit_bone_angles(model, iter, fb, start, options.fit_angle_steps, options.fit_angle_lr).raw;
+    }
     Tape tape;
     NoGradGuard ng;
-    const Reconstruction r = model.reconstruct(tape, fb, iter, false);
+    const Reconstruction r = model.reconstruct(tape, fb, iter, false, fitted.numel() == 0 ? ArticulateFn() : ArticulateFn([&](const PosingState&) {
+      return constrain_bone_angles(tape.constant(fitted), model.shape().articulation.options().constraints);
+    }));
     const Tensor posed = r.meshes.posed.value(), w2c = r.viewpoint.w2c.value(), mask = r.render.mask.value();
     const Tensor bones = r.meshes.bones.value();
     const Tensor angles = r.meshes.angles.valid() ? r.meshes.angles.value() : Tensor();

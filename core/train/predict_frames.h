@@ -24,9 +24,36 @@ struct LoadedModel {
 // VAE (has_vae()) when the checkpoint holds "vae.*" parameters.
 LoadedModel load_model(const std::filesystem::path& path);
 
-// Every frame of root/split in order (single frames, no flip), `batch` frames per forward pass.
+struct PredictOptions {
+  int batch = 8;  // frames per forward pass
+  // Articulation headroom (a diagnostic, not the model's prediction): with fit_angle_steps > 0,
+  // each frame's bone angles are fitted to its own mask, features and colours by that many Adam
+  // steps on the training losses (the reconstruction terms, weighted as in config.loss), every
+  // parameter of the model fixed. The raw angles start from the network's (or from 0 before
+  // articulation is on) and pass through the same constraints (tanh(0.1 raw) times the per-bone
+  // scale), so the fitted pose is one the network could output. The gap between the metrics
+  // with and without fitting is what a better articulation network could gain with this shape.
+  int fit_angle_steps = 0;
+  double fit_angle_lr = 0.3;  // Adam's step in raw units (about 1.8 degrees at 60 degrees' scale)
+};
+
+// Raw angles [N,20,3] whose constraint map (constrain_bone_angles) gives `angles`: atanh(angle /
+// scale) / 0.1, and 0 where a bone's axis is fixed (scale 0); clamped just inside the bounds.
+Tensor raw_from_angles(const Tensor& angles, const AngleConstraints& constraints);
+
+// PredictOptions::fit_angle_steps on one batch of frames: `steps` Adam steps of `lr` on raw angles
+// [N,20,3] from raw_start. The model's parameters are frozen meanwhile and restored after.
+struct AngleFit {
+  Tensor raw;             // the fitted raw angles
+  double first_loss = 0;  // the weighted reconstruction loss at raw_start
+  double last_loss = 0;   // and after the last step
+};
+AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch& frames, const Tensor& raw_start,
+                         int steps, double lr);
+
+// Every frame of root/split in order (single frames, no flip).
 std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t iter,
                                                  const std::filesystem::path& root, const std::string& split,
-                                                 int batch = 8);
+                                                 const PredictOptions& options = {});
 
 }  // namespace pony::train

@@ -103,6 +103,14 @@ done
 expect "prep missing mask folder" "$work/prep_out" "no_masks" -- prep --video "$ok/video.avi" --masks "$work/no_masks" \
   --out "$work/prep_out" --quiet
 
+# ---- pony eval: option values are checked before any file is read --------------------------------
+expect "eval --fit-angles negative" "$work/eval_out" "--fit-angles" -- eval --model "$work/none" --data "$work/none" \
+  --out "$work/eval_out/metrics.json" --fit-angles -1
+expect "eval --fit-lr without --fit-angles" "$work/eval_out" "--fit-lr needs --fit-angles" -- eval --model "$work/none" \
+  --data "$work/none" --out "$work/eval_out/metrics.json" --fit-lr 0.1
+expect "eval --fit-angles with --motion" "$work/eval_out" "do not combine" -- eval --model "$work/none" \
+  --data "$work/none" --out "$work/eval_out/metrics.json" --fit-angles 5 --motion
+
 # ---- controls: the valid inputs work, so the refusals above are about the broken file -----------
 control() {  # control OUTDIR ARGS...: pony ARGS exits 0 and writes files into OUTDIR
   local outdir="$1"; shift

@@ -1,16 +1,22 @@
 // predict_split_test.cpp: predictions are stated at the dataset's resolution. A model that renders
 // smaller than its data (the cpu preset's 128 on 256 crops) gives no mask, so that the metrics
 // ray-cast its mesh at the ground truth's size; a model at the data's size keeps its rendered mask.
+// The articulation-headroom diagnostic (PredictOptions::fit_angle_steps) fits each frame's angles
+// and leaves the model as it was.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 
 #include "core/config/run_config.h"
+#include "core/data/clip_loader.h"
+#include "core/data/dataset_scan.h"
 #include "core/eval/eval_types.h"
 #include "core/eval/mask_iou.h"
 #include "core/synth/synth.h"
 #include "core/train/predict_frames.h"
+#include "core/train/stack_clips.h"
+#include "render/skeleton_angles.h"
 
 namespace fs = std::filesystem;
 using namespace pony;
@@ -38,7 +44,7 @@ TEST(PredictSplit, PredictionsAreAtTheDatasetResolution) {
   const int model_size = cfg.render.image_size;
   const fs::path larger = make_dataset("larger", 2 * model_size);
   train::PonymationModel model(cfg, false);
-  const std::vector<eval::FramePrediction> p = train::predict_split(model, 0, larger, "test", 2);
+  const std::vector<eval::FramePrediction> p = train::predict_split(model, 0, larger, "test", {.batch = 2});
   ASSERT_EQ(p.size(), 3u);
   for (const eval::FramePrediction& f : p) {
     EXPECT_EQ(f.image_size, 2 * model_size);
@@ -53,7 +59,7 @@ TEST(PredictSplit, PredictionsAreAtTheDatasetResolution) {
   fs::remove_all(larger);
 
   const fs::path same = make_dataset("same", model_size);
-  const std::vector<eval::FramePrediction> q = train::predict_split(model, 0, same, "test", 2);
+  const std::vector<eval::FramePrediction> q = train::predict_split(model, 0, same, "test", {.batch = 2});
   ASSERT_EQ(q.size(), 3u);
   for (const eval::FramePrediction& f : q) {
     EXPECT_EQ(f.image_size, model_size);
@@ -61,4 +67,63 @@ TEST(PredictSplit, PredictionsAreAtTheDatasetResolution) {
     EXPECT_EQ(f.mask.cols, model_size);
   }
   fs::remove_all(same);
+}
+
+TEST(PredictSplit, RawFromAnglesInvertsTheConstraints) {
+  const AngleConstraints c{true, false};
+  Rng rng(3);
+  const Tensor raw = Tensor::uniform(Shape{2, 20, 3}, rng, -8, 8);
+  Tape tape;
+  const Tensor angles = constrain_bone_angles(tape.constant(raw), c).value();
+  const Tensor back = train::raw_from_angles(angles, c);
+  const Tensor scale = angle_constraint_scale(c);
+  for (int64_t i = 0; i < raw.numel(); ++i) {
+    if (scale[i % scale.numel()] == 0) EXPECT_EQ(back[i], 0) << i;
+    else EXPECT_NEAR(back[i], raw[i], 1e-3) << i;
+  }
+}
+
+TEST(PredictSplit, FittingAnglesLowersTheLossAndLeavesTheModelAsItWas) {
+  const config::RunConfig cfg = config::preset_config("tiny");
+  const fs::path root = make_dataset("fit", cfg.render.image_size);
+  train::PonymationModel model(cfg, false);
+  model.params().freeze("sdf");  // a frozen prefix must stay frozen, the rest trainable
+  const std::vector<real> before(model.params().values().begin(), model.params().values().end());
+
+  data::ScanOptions so;
+  so.features_optional = true;
+  const data::DatasetIndex index = data::scan_dataset(root, "test", so);
+  data::LoaderOptions lo;
+  lo.frames = 2;
+  lo.image_size = cfg.render.image_size;
+  lo.shuffle = false;
+  lo.threads = 0;
+  const FrameBatch fb = train::stack_clips({data::load_clip(index, data::Sample{0, 0}, lo, false)});
+  Rng rng(5);
+  const Tensor start = Tensor::uniform(Shape{fb.frames(), 20, 3}, rng, -2, 2);
+  const int64_t iter = cfg.schedule.articulation_iter;
+
+  const train::AngleFit none = train::fit_bone_angles(model, iter, fb, start, 0, 0.3);
+  EXPECT_EQ(none.first_loss, none.last_loss);
+  EXPECT_EQ(std::vector<real>(none.raw.values().begin(), none.raw.values().end()),
+            std::vector<real>(start.values().begin(), start.values().end()));
+
+  const train::AngleFit fit = train::fit_bone_angles(model, iter, fb, start, 15, 0.3);
+  EXPECT_EQ(fit.first_loss, none.first_loss);
+  EXPECT_LT(fit.last_loss, fit.first_loss);
+  double moved = 0;
+  for (int64_t i = 0; i < start.numel(); ++i) moved = std::max(moved, double(std::abs(fit.raw[i] - start[i])));
+  EXPECT_GT(moved, 0.5);  // Adam's first steps alone move a raw angle by about lr each
+
+  const std::vector<real> after(model.params().values().begin(), model.params().values().end());
+  EXPECT_EQ(after, before);
+  for (Param* p : model.params().under("")) EXPECT_EQ(p->frozen(), p->name().rfind("sdf.", 0) == 0) << p->name();
+
+  // Through predict_split, the fitted frames differ from the network's.
+  const auto plain = train::predict_split(model, iter, root, "test", {.batch = 2});
+  const auto fitted = train::predict_split(model, iter, root, "test", {.batch = 2, .fit_angle_steps = 5});
+  ASSERT_EQ(plain.size(), fitted.size());
+  ASSERT_FALSE(fitted[0].angles.empty());
+  EXPECT_NE(plain[0].angles, fitted[0].angles);
+  fs::remove_all(root);
 }
