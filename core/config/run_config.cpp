@@ -71,7 +71,7 @@ template <class V> void visit(V& v, Schedule& c) {
 }
 template <class V> void visit(V& v, PhaseConfig& c) {
   v("iterations", c.iterations), v("batch", c.batch), v("frames", c.frames), v("lr", c.lr), v("flip", c.flip);
-  v("trainable", c.trainable);
+  v("trainable", c.trainable), v("lr_groups", c.lr_groups);
 }
 template <class V> void visit(V& v, TrainConfig& c) {
   v("seed", c.seed), v("threads", c.threads), v("log_every", c.log_every), v("vis_every", c.vis_every);
@@ -118,6 +118,8 @@ class Reader {
  private:
   template <class T> struct IsArray : std::false_type {};
   template <class T, size_t N> struct IsArray<std::array<T, N>> : std::true_type {};
+  template <class T> struct IsStringMap : std::false_type {};
+  template <class T> struct IsStringMap<std::map<std::string, T>> : std::true_type {};
 
   // One value at `where` (the full path, with [i] inside arrays).
   template <class T> void read(const json& v, const std::string& where, T& field) const {
@@ -132,6 +134,11 @@ class Reader {
                  field.size(), " values, got ", v.dump());
       T value = field;  // all or nothing
       for (size_t i = 0; i < value.size(); ++i) read(v[i], where + "[" + std::to_string(i) + "]", value[i]);
+      field = value;
+    } else if constexpr (IsStringMap<T>::value) {
+      PONY_CHECK(v.is_object(), origin_, ": field '", where, "' must be a JSON object, got ", v.dump());
+      T value;  // replaces the base's map whole: a preset's groups do not leak into a config's
+      for (auto it = v.begin(); it != v.end(); ++it) read(it.value(), where + "." + it.key(), value[it.key()]);
       field = value;
     } else {
       try {
@@ -264,6 +271,9 @@ void validate(const RunConfig& c) {
   for (const auto* p : {&c.train.pretrain, &c.train.stage1, &c.train.stage2}) {
     PONY_CHECK(p->iterations >= 0 && p->batch >= 1 && p->frames >= 1 && p->lr > 0,
                "config: every phase needs iterations >= 0, batch >= 1, frames >= 1 and lr > 0");
+    for (const auto& [prefix, lr] : p->lr_groups)
+      PONY_CHECK(!prefix.empty() && lr > 0, "config: lr_groups needs parameter prefixes with positive rates, got '",
+                 prefix, "': ", lr);
   }
   PONY_CHECK(c.train.stage1.trainable == "all" || c.train.stage1.trainable == "articulation",
              "config: train.stage1.trainable must be all or articulation, got '", c.train.stage1.trainable, "'");

@@ -9,6 +9,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -106,6 +107,9 @@ struct PhaseConfig {
   double lr = 1e-4;
   bool flip = false;
   std::string trainable = "all";  // stage1: "all" (the paper) or "articulation" (the released code)
+  // Learning rates of their own for the parameters under a name prefix ({"articulation": 1e-3});
+  // the rest train at lr. Not in the reference (one lr for everything); empty by default.
+  std::map<std::string, double> lr_groups;
 };
 
 struct TrainConfig {
@@ -115,9 +119,9 @@ struct TrainConfig {
   int vis_every = 500;
   int checkpoint_every = 5000;
   int keep_checkpoints = 2;
-  PhaseConfig pretrain{140000, 10, 1, 1e-4, false, "all"};
-  PhaseConfig stage1{140000, 1, 10, 1e-4, true, "all"};
-  PhaseConfig stage2{220000, 20, 10, 1e-4, true, "vae"};
+  PhaseConfig pretrain{140000, 10, 1, 1e-4, false, "all", {}};
+  PhaseConfig stage1{140000, 1, 10, 1e-4, true, "all", {}};
+  PhaseConfig stage2{220000, 20, 10, 1e-4, true, "vae", {}};
 };
 
 struct VaeConfig {

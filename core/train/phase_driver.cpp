@@ -182,7 +182,9 @@ PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config:
   TrainableScope trainable(store, phase.trainable);
   AdamOptions ao;
   ao.lr = phase.lr;
-  Adam adam(store, ao, opt.groups);
+  std::vector<ParamGroup> groups = opt.groups;
+  for (const auto& [prefix, lr] : phase.lr_groups) groups.push_back({prefix, lr, std::nullopt});
+  Adam adam(store, ao, groups);
   Checkpoints ckpts(checkpoints_dir, train.keep_checkpoints, [&](const std::string& m) { say("warning: " + m); });
   const int64_t global_batch = int64_t(ranks) * phase.batch;
 

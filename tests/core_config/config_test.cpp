@@ -117,6 +117,27 @@ TEST(RunConfig, WrongTypesAndBadValuesNameTheField) {
   EXPECT_EQ(c.skeleton.legs_to_body, (std::array<int, 4>{1, 2, 3, 4}));
 }
 
+TEST(RunConfig, LrGroupsMapPrefixesToRatesAndNameTheirFaults) {
+  const auto c = pc::apply_json(
+      pc::RunConfig{}, R"({"train": {"pretrain": {"lr_groups": {"articulation": 1e-3, "encoder.stem": 2e-4}}}})",
+      "user.json");
+  ASSERT_EQ(c.train.pretrain.lr_groups.size(), 2u);
+  EXPECT_DOUBLE_EQ(c.train.pretrain.lr_groups.at("articulation"), 1e-3);
+  EXPECT_DOUBLE_EQ(c.train.pretrain.lr_groups.at("encoder.stem"), 2e-4);
+  EXPECT_TRUE(c.train.stage1.lr_groups.empty());
+  const auto text = pc::to_json(c);
+  EXPECT_EQ(pc::to_json(pc::apply_json(pc::RunConfig{}, text, "round trip")), text);
+  const auto not_object = error_of(R"({"train": {"pretrain": {"lr_groups": [1e-3]}}})");
+  EXPECT_NE(not_object.find("'train.pretrain.lr_groups' must be a JSON object"), std::string::npos) << not_object;
+  const auto not_number = error_of(R"({"train": {"stage1": {"lr_groups": {"articulation": "fast"}}}})");
+  EXPECT_NE(not_number.find("'train.stage1.lr_groups.articulation' must be a number"), std::string::npos)
+      << not_number;
+  const auto negative = error_of(R"({"train": {"pretrain": {"lr_groups": {"articulation": -1e-3}}}})");
+  EXPECT_NE(negative.find("lr_groups"), std::string::npos) << negative;
+  EXPECT_NE(negative.find("articulation"), std::string::npos) << negative;
+  EXPECT_NE(error_of(R"({"train": {"pretrain": {"lr_groups": {"": 1e-3}}}})"), "");
+}
+
 TEST(JsonInteger, AcceptsOnlyIntegersInTheRangeOfTheType) {
   using J = nlohmann::json;
   EXPECT_EQ(pony::json_integer<int>(J(7)), 7);

@@ -193,6 +193,33 @@ TEST_F(Driver, TrainablePrefixesFreezeTheRestForThePhaseOnly) {
   }
 }
 
+TEST_F(Driver, LrGroupsGiveAPrefixItsOwnRate) {
+  // Adam's first step moves every parameter with a non-zero gradient by its rate exactly
+  // (m / sqrt(v) = g / |g| after bias correction), so one step shows each parameter's rate.
+  config::RunConfig cfg = toy_config();
+  cfg.train.pretrain.iterations = 1;
+  cfg.train.pretrain.lr_groups = {{"head", 0.2}};
+  ToyModel model;
+  std::vector<std::vector<real>> before;
+  for (const Param& p : model.params()) before.emplace_back(p.values().begin(), p.values().end());
+  run_toy(data_, run("lr"), cfg, {}, &model);
+  size_t i = 0;
+  for (const Param& p : model.params()) {
+    const double rate = p.name().rfind("head.", 0) == 0 ? 0.2 : 0.05;
+    double largest = 0;
+    for (size_t k = 0; k < before[i].size(); ++k) largest = std::max(largest, double(std::abs(p.values()[k] - before[i][k])));
+    EXPECT_NEAR(largest, rate, 1e-5) << p.name();
+    ++i;
+  }
+  cfg.train.pretrain.lr_groups = {{"haed", 0.2}};
+  try {
+    run_toy(data_, run("lr2"), cfg);
+    FAIL() << "an lr group matching no parameter was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("haed"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(Driver, NonFiniteStepsAreSkippedAndThenStopTheRunNamingTheTerm) {
   config::RunConfig cfg = toy_config();
   ToyModel model;
