@@ -1,8 +1,10 @@
-// predict_frames.cpp: model loading and per-frame predictions for evaluation (predict_frames.h).
+// predict_frames.cpp: model loading, per-frame predictions for evaluation and the per-frame
+// angle fit of the articulation-headroom diagnostic (predict_frames.h).
 #include "core/train/predict_frames.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <cmath>
 
 #include "autodiff/error.h"
 #include "core/config/run_config.h"
@@ -14,6 +16,8 @@
 #include "core/train/stack_clips.h"
 #include "nn/checkpoint.h"
 #include "nn/safetensors.h"
+#include "render/skeleton.h"
+#include "render/skeleton_angles.h"
 
 namespace pony::train {
 
@@ -86,14 +90,23 @@ Tensor raw_from_angles(const Tensor& angles, const AngleConstraints& constraints
 AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch& frames, const Tensor& raw_start,
                          int steps, double lr) {
   const int64_t N = frames.frames();
-  PONY_CHECK(raw_start.shape() == Shape({N, 20, 3}), "fit_bone_angles: raw angles ", raw_start.shape().str(),
-             ", expected [", N, ",20,3]");
+  PONY_CHECK(raw_start.shape() == Shape({N, kNumBones, 3}), "fit_bone_angles: raw angles ",
+             raw_start.shape().str(), ", expected [", N, ",", kNumBones, ",3]");
   PONY_CHECK(steps >= 0 && lr > 0, "fit_bone_angles: steps ", steps, " and lr ", lr, " must be >= 0 and positive");
-  // Only the angles need a gradient: the model's parameters are bound as constants meanwhile.
-  std::vector<Param*> was_trainable;
-  for (Param* p : model.params().under(""))
-    if (!p->frozen()) was_trainable.push_back(p);
-  model.params().freeze("");
+  // Only the angles need a gradient: the model's parameters are bound as constants meanwhile,
+  // and trainable again afterwards, also when a step throws.
+  struct FreezeAll {
+    ParamStore& store;
+    std::vector<Param*> trainable;
+    explicit FreezeAll(ParamStore& s) : store(s) {
+      for (Param* p : store.under(""))
+        if (!p->frozen()) trainable.push_back(p);
+      store.freeze("");
+    }
+    ~FreezeAll() {
+      for (Param* p : trainable) store.unfreeze(p->name());
+    }
+  } freeze_all(model.params());
   const AngleConstraints constraints = model.shape().articulation.options().constraints;
   Tensor p_selected(Shape{N});
   std::fill_n(p_selected.data(), N, real(0.25));  // 4 p = 1: every frame counts as it is
@@ -126,7 +139,6 @@ AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch&
       fit.raw.data()[i] -= real(lr * (m[size_t(i)] / c1) / (std::sqrt(v[size_t(i)] / c2) + 1e-8));
     }
   }
-  for (Param* p : was_trainable) model.params().unfreeze(p->name());
   return fit;
 }
 
@@ -176,15 +188,18 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
         const Reconstruction r0 = model.reconstruct(tape, fb, iter, false);
         const AngleConstraints c = model.shape().articulation.options().constraints;
         start = r0.meshes.angles.valid() ? raw_from_angles(r0.meshes.angles.value(), c)
-                                         : Tensor::zeros(Shape{fb.frames(), 20, 3});
+                                         : Tensor::zeros(Shape{fb.frames(), kNumBones, 3});
       }
       fitted = fit_bone_angles(model, iter, fb, start, options.fit_angle_steps, options.fit_angle_lr).raw;
     }
     Tape tape;
     NoGradGuard ng;
-    const Reconstruction r = model.reconstruct(tape, fb, iter, false, fitted.numel() == 0 ? ArticulateFn() : ArticulateFn([&](const PosingState&) {
-      return constrain_bone_angles(tape.constant(fitted), model.shape().articulation.options().constraints);
-    }));
+    ArticulateFn use_fitted;
+    if (fitted.numel() > 0)
+      use_fitted = [&](const PosingState&) {
+        return constrain_bone_angles(tape.constant(fitted), model.shape().articulation.options().constraints);
+      };
+    const Reconstruction r = model.reconstruct(tape, fb, iter, false, use_fitted);
     const Tensor posed = r.meshes.posed.value(), w2c = r.viewpoint.w2c.value(), mask = r.render.mask.value();
     const Tensor bones = r.meshes.bones.value();
     const Tensor angles = r.meshes.angles.valid() ? r.meshes.angles.value() : Tensor();

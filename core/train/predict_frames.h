@@ -1,7 +1,9 @@
 // predict_frames.h: a trained model's per-frame reconstructions of a dataset split, as the
 // prediction records of core/eval (posed mesh and bone midpoints in camera coordinates, the
 // rendered mask when the model renders at the dataset's resolution, the predicted viewpoint's azimuth),
-// and loading a model from a checkpoint.
+// loading a model from a checkpoint, and the articulation-headroom diagnostic (bone angles fitted
+// per frame, fit_bone_angles). Angles are [N,20,3] radians; raw angles the network's outputs
+// before tanh(0.1 raw) times the per-bone scale (render/skeleton_angles.h).
 #pragma once
 #include <filesystem>
 #include <memory>
