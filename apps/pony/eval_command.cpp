@@ -55,8 +55,8 @@ int eval_main(const std::vector<std::string>& argv) {
     print_help();
     return 0;
   }
-  Args args(argv, {"motion"}, {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples", "fit-angles",
-             "fit-lr"},
+  Args args(argv, {"motion"},
+            {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples", "fit-angles", "fit-lr"},
             "eval");
   args.reject_positional();
   const auto model_path = args.get("model"), data_dir = args.get("data"), out = args.get("out");

@@ -207,7 +207,8 @@ TEST_F(Driver, LrGroupsGiveAPrefixItsOwnRate) {
   for (const Param& p : model.params()) {
     const double rate = p.name().rfind("head.", 0) == 0 ? 0.2 : 0.05;
     double largest = 0;
-    for (size_t k = 0; k < before[i].size(); ++k) largest = std::max(largest, double(std::abs(p.values()[k] - before[i][k])));
+    for (size_t k = 0; k < before[i].size(); ++k)
+      largest = std::max(largest, double(std::abs(p.values()[k] - before[i][k])));
     EXPECT_NEAR(largest, rate, 1e-5) << p.name();
     ++i;
   }
