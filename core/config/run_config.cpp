@@ -48,7 +48,7 @@ template <class V> void visit(V& v, SkeletonConfig& c) {
 }
 template <class V> void visit(V& v, ArticulationConfig& c) {
   v("dim", c.dim), v("blocks", c.blocks), v("heads", c.heads), v("mlp_dim", c.mlp_dim);
-  v("position_frequencies", c.position_frequencies);
+  v("position_frequencies", c.position_frequencies), v("image_tokens", c.image_tokens);
 }
 template <class V> void visit(V& v, VaeConfig& c) {
   v("latent_dim", c.latent_dim), v("layers", c.layers), v("heads", c.heads), v("ff_dim", c.ff_dim);
@@ -262,6 +262,8 @@ void validate(const RunConfig& c) {
   PONY_CHECK(c.skeleton.bones == 20, "config: skeleton.bones must be 20 (the reference heuristic)");
   // Positive before the divisibility checks: a zero divisor would trap (SIGFPE), not throw.
   positive("articulation.heads", c.articulation.heads);
+  PONY_CHECK(c.articulation.image_tokens >= 0 && c.articulation.image_tokens <= 64,
+             "config: articulation.image_tokens must be in 0..64 (0: none), got ", c.articulation.image_tokens);
   positive("vae.heads", c.vae.heads);
   PONY_CHECK(c.articulation.dim % c.articulation.heads == 0, "config: articulation.dim must divide by articulation.heads");
   PONY_CHECK(c.vae.latent_dim % c.vae.heads == 0, "config: vae.latent_dim must divide by vae.heads");

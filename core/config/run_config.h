@@ -71,6 +71,7 @@ struct ArticulationConfig {
   int heads = 8;
   int mlp_dim = 512;
   int position_frequencies = 8;
+  int image_tokens = 0;  // M x M image tokens in the attention (ours; 0: the reference's bone tokens only)
 };
 
 struct RenderConfig {

@@ -1,6 +1,7 @@
 // articulation.cpp: the per-bone inputs and the attention network of articulation.h.
 #include "core/model/articulation.h"
 
+#include <algorithm>
 #include <string>
 
 #include "autodiff/ops.h"
@@ -21,6 +22,7 @@ ArticulationOptions articulation_options(const config::RunConfig& c) {
   o.heads = c.articulation.heads;
   o.mlp_dim = c.articulation.mlp_dim;
   o.position_frequencies = c.articulation.position_frequencies;
+  o.image_tokens = c.articulation.image_tokens;
   o.feat_dim = c.encoder.feature_dim;
   o.token_dim = c.encoder.token_dim;
   o.bones = c.skeleton.bones;
@@ -29,6 +31,17 @@ ArticulationOptions articulation_options(const config::RunConfig& c) {
   o.constraints.constrain_legs = true;
   o.constraints.extra_constraints = c.skeleton.extra_constraints;
   return o;
+}
+
+Tensor image_token_centres(int M) {
+  PONY_CHECK(M >= 1, "image_token_centres: grid ", M, ", expected >= 1");
+  Tensor uv(Shape{1, 1, int64_t(M) * M, 2});
+  for (int r = 0; r < M; ++r)
+    for (int c = 0; c < M; ++c) {
+      uv[2 * (r * M + c)] = real((2.0 * c + 1) / M - 1);
+      uv[2 * (r * M + c) + 1] = real((2.0 * r + 1) / M - 1);
+    }
+  return uv;
 }
 
 BoneCodes bone_codes(const Tensor& bones, const Tensor& w2c, const Perspective& perspective, double distance,
@@ -90,12 +103,17 @@ Var bone_features(Var feat_key, Var tokens, const Tensor& uv) {
 
 ArticulationNetwork::ArticulationNetwork(ParamScope scope, const ArticulationOptions& o, Rng& rng) : o_(o) {
   PONY_CHECK(o.dim >= 1 && o.blocks >= 0 && o.heads >= 1 && o.dim % o.heads == 0 && o.mlp_dim >= 1 &&
-                 o.position_frequencies >= 0 && o.feat_dim >= 1 && o.token_dim >= 1 && o.bones >= 1,
+                 o.position_frequencies >= 0 && o.image_tokens >= 0 && o.feat_dim >= 1 && o.token_dim >= 1 && o.bones >= 1,
              "ArticulationNetwork: dim ", o.dim, ", blocks ", o.blocks, ", heads ", o.heads, ", mlp_dim ", o.mlp_dim,
-             ", feat_dim ", o.feat_dim, ", token_dim ", o.token_dim, ": expected positive sizes, dim % heads == 0");
+             ", image_tokens ", o.image_tokens, ", feat_dim ", o.feat_dim, ", token_dim ", o.token_dim,
+             ": expected positive sizes (image_tokens >= 0), dim % heads == 0");
   const int64_t in = o.feat_dim + o.token_dim + code_dim();
   in_linear_ = Linear(scope.scope("in_layer.0"), in, o.dim, true, rng);
   in_norm_ = LayerNorm(scope.scope("in_layer.2"), o.dim, real(1e-5));
+  if (o.image_tokens > 0) {
+    image_linear_ = Linear(scope.scope("image_in.0"), o.token_dim + image_code_dim(), o.dim, true, rng);
+    image_norm_ = LayerNorm(scope.scope("image_in.2"), o.dim, real(1e-5));
+  }
   ViTBlockOptions b;
   b.dim = o.dim;
   b.heads = o.heads;
@@ -125,7 +143,21 @@ Var ArticulationNetwork::raw(const ParamVars& pv, Var feat_key, Var tokens, cons
   Var code = emb.forward(t.constant(codes.code));  // [N,J,153]
   Var x = in_linear_.forward(pv, concat({feat, code}, 2), Activation::kGelu);
   x = in_norm_.forward(pv, x);
+  const int64_t J = o_.bones;
+  if (o_.image_tokens > 0) {
+    const int64_t M = int64_t(o_.image_tokens) * o_.image_tokens, C = o_.token_dim;
+    const Tensor centres = image_token_centres(o_.image_tokens);  // [1,1,M,2]
+    Tensor grid(Shape{N, 1, M, 2});
+    for (int64_t n = 0; n < N; ++n) std::copy_n(centres.data(), 2 * M, grid.data() + n * 2 * M);
+    Var sampled = grid_sample(permute(tokens, {0, 3, 1, 2}), t.constant(grid));  // [N,C,1,M]
+    Var image = permute(reshape(sampled, {N, C, M}), {0, 2, 1});                  // [N,M,C]
+    Var where = emb.forward(t.constant(centres.reshaped(Shape{1, M, 2})));              // [1,M,34]
+    Var y = image_linear_.forward(pv, concat({image, expand(where, Shape{N, M, image_code_dim()})}, 2),
+                                  Activation::kGelu);
+    x = concat({x, image_norm_.forward(pv, y)}, 1);  // [N,J+M,dim]
+  }
   for (const ViTBlock& b : blocks_) x = b.forward(pv, x);
+  if (o_.image_tokens > 0) x = slice(x, 1, 0, J);
   return out_layer_.forward(pv, x);  // [N,J,3]
 }
 

@@ -13,7 +13,14 @@
 // Network: in_layer = Linear(F + C + 153 -> dim), GELU, LayerNorm (eps 1e-5); `blocks` pre-LN ViT
 // blocks (heads, mlp_dim, qkv without bias, eps 1e-5); out_layer Linear(dim -> 3); then
 // constrain_bone_angles (render/skeleton_angles.h) -> radians.
-// Parameter names: in_layer.0.*, in_layer.2.* (the LayerNorm), blocks.<i>.*, out_layer.*.
+// image_tokens = M > 0 (ours, not the reference's; 0 is the reference): the token map, sampled at
+// the centres of an M x M grid of cells (an exact average pool when M divides G), joins the 20 bone
+// tokens in every block's attention, so that a bone can look for its part anywhere in the image,
+// not only where its rest pose projects. Each image token is image_in = Linear(C + 2 (1 + 2 K) ->
+// dim), GELU, LayerNorm over [token, harmonic code of its NDC centre]; only the bone tokens reach
+// out_layer.
+// Parameter names: in_layer.0.*, in_layer.2.* (the LayerNorm), image_in.0.*, image_in.2.* (with
+// image tokens), blocks.<i>.*, out_layer.*.
 // Shapes: feat_key [N,F]; tokens [N,G,G,C] (channel-last); rest bones [N,20,2,3] in the model
 // frame; w2c [N,4,4] -> angles [N,20,3].
 #pragma once
@@ -35,6 +42,7 @@ struct ArticulationOptions {
   int heads = 8;
   int mlp_dim = 512;
   int position_frequencies = 8;
+  int image_tokens = 0;     // M: an M x M grid of image tokens in the attention (0: bone tokens only)
   int64_t feat_dim = 256;   // F of feat_key
   int64_t token_dim = 384;  // C of the token map
   int bones = 20;
@@ -50,6 +58,9 @@ struct BoneCodes {
   Tensor uv;    // [N,J,2]
   Tensor code;  // [N,J,9]
 };
+// NDC centres [1,1,M*M,2] of an M x M grid of cells, row-major (x = column, y = row).
+Tensor image_token_centres(int M);
+
 BoneCodes bone_codes(const Tensor& rest_bones, const Tensor& w2c, const Perspective& perspective,
                      double camera_distance = 10, double spatial_scale = 7);
 
@@ -69,11 +80,14 @@ class ArticulationNetwork {
               const Perspective& perspective) const;
   const ArticulationOptions& options() const { return o_; }
   int64_t code_dim() const { return 9 * (1 + 2 * int64_t(o_.position_frequencies)); }
+  int64_t image_code_dim() const { return 2 * (1 + 2 * int64_t(o_.position_frequencies)); }
 
  private:
   ArticulationOptions o_;
   Linear in_linear_;
   LayerNorm in_norm_;
+  Linear image_linear_;  // with image_tokens > 0
+  LayerNorm image_norm_;
   std::vector<ViTBlock> blocks_;
   Linear out_layer_;
 };

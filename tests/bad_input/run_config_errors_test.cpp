@@ -67,6 +67,8 @@ TEST(BadConfig, IntegersOutOfRangeOrFractionalAreRefused) {
 TEST(BadConfig, ZeroHeadsIsAnErrorNotATrap) {
   expect_names(R"({"articulation": {"heads": 0}})", {"articulation.heads"});
   expect_names(R"({"vae": {"heads": 0}})", {"vae.heads"});
+  expect_names(R"({"articulation": {"image_tokens": -1}})", {"articulation.image_tokens"});
+  expect_names(R"({"articulation": {"image_tokens": 65}})", {"articulation.image_tokens"});
 }
 
 TEST(BadConfig, MalformedJsonAndMissingFile) {

@@ -314,6 +314,81 @@ TEST(Articulation, OutputShapeAndConstraintRanges) {
   }
 }
 
+TEST(Articulation, ImageTokenCentresAverageTheCellsTheyCover) {
+  const Tensor uv = image_token_centres(2);
+  ASSERT_EQ(uv.shape(), Shape({1, 1, 4, 2}));
+  const real want[8] = {-0.5, -0.5, 0.5, -0.5, -0.5, 0.5, 0.5, 0.5};  // row-major, x = column
+  for (int i = 0; i < 8; ++i) EXPECT_FLOAT_EQ(uv[i], want[i]) << i;
+  // Sampled from a 4 x 4 map, each centre is the mean of the 2 x 2 cells it covers.
+  Tensor map(Shape{1, 1, 4, 4});
+  for (int64_t i = 0; i < 16; ++i) map[i] = real(i * i % 7);
+  Tape tape;
+  const Tensor s = grid_sample(tape.constant(map), tape.constant(uv)).value();  // [1,1,1,4]
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 2; ++c) {
+      double mean = 0;
+      for (int dr = 0; dr < 2; ++dr)
+        for (int dc = 0; dc < 2; ++dc) mean += map[(2 * r + dr) * 4 + 2 * c + dc] / 4.0;
+      EXPECT_NEAR(s[r * 2 + c], mean, 1e-5) << r << "," << c;
+    }
+  EXPECT_THROW(image_token_centres(0), Error);
+}
+
+// With image tokens, a bone sees the whole token map; without, only the cells its rest bone
+// projects onto. A token cell far from every projected bone tells the two apart.
+TEST(Articulation, ImageTokensLetEveryCellReachTheAngles) {
+  config::RunConfig c = preset("tiny");
+  const auto [pts, part] = quadruped();
+  const int64_t N = 2, G = 8;
+  const PosingState st = estimate_posing(repeat_frames(pts, N), 1, int(N));
+  const Tensor w2c = identity_w2c(N);
+  const BoneCodes codes = bone_codes(st.rest_bones, w2c, Perspective{});
+  // The cell whose centre lies farthest (in NDC) from every projected bone midpoint.
+  int far_r = 0, far_c = 0;
+  double far = -1;
+  for (int r = 0; r < G; ++r)
+    for (int col = 0; col < G; ++col) {
+      const double x = (2.0 * col + 1) / G - 1, y = (2.0 * r + 1) / G - 1;
+      double nearest = 1e9;
+      for (int64_t i = 0; i < codes.uv.numel() / 2; ++i)
+        nearest = std::min(nearest, std::max(std::abs(x - codes.uv[2 * i]), std::abs(y - codes.uv[2 * i + 1])));
+      if (nearest > far) far = nearest, far_r = r, far_c = col;
+    }
+  ASSERT_GT(far, 2.0 / G);  // outside the bilinear support of every bone sample
+  c.encoder.token_grid = int(G);
+  for (int tokens : {0, 4}) {
+    c.articulation.image_tokens = tokens;
+    ParamStore store;
+    Rng rng(5);
+    const ArticulationNetwork net(store.scope("articulation"), articulation_options(c), rng);
+    store.finalize();
+    EXPECT_EQ(store.contains("articulation.image_in.0.weight"), tokens > 0);
+    EXPECT_EQ(store.contains("articulation.image_in.2.weight"), tokens > 0);
+    Tensor feat(Shape{N, c.encoder.feature_dim});
+    Tensor tok(Shape{N, G, G, c.encoder.token_dim});
+    Rng data(3);
+    for (int64_t i = 0; i < feat.numel(); ++i) feat[i] = real(data.normal());
+    for (int64_t i = 0; i < tok.numel(); ++i) tok[i] = real(data.normal());
+    auto angles = [&](const Tensor& t) {
+      Tape tape;
+      return net.raw(tape, tape.constant(feat), tape.constant(t), st.rest_bones, w2c, Perspective{}).value();
+    };
+    const Tensor before = angles(tok);
+    ASSERT_EQ(before.shape(), Shape({N, 20, 3}));
+    Tensor changed = tok;
+    for (int64_t k = 0; k < c.encoder.token_dim; ++k) changed[((0 * G + far_r) * G + far_c) * c.encoder.token_dim + k] += 3;
+    const Tensor after = angles(changed);
+    double first = 0, second = 0;  // frame 0 was changed, frame 1 was not
+    for (int64_t i = 0; i < 60; ++i) first = std::max(first, double(std::abs(after[i] - before[i])));
+    for (int64_t i = 60; i < 120; ++i) second = std::max(second, double(std::abs(after[i] - before[i])));
+    EXPECT_EQ(second, 0.0) << tokens;  // frames do not attend to each other
+    if (tokens > 0)
+      EXPECT_GT(first, 1e-4);
+    else
+      EXPECT_EQ(first, 0.0);
+  }
+}
+
 TEST(Posing, ZeroAnglesLeaveTheInstanceMesh) {
   const auto [pts, part] = quadruped();
   const int64_t N = 2;
@@ -429,7 +504,11 @@ TEST(ShapeModel, ParameterNamesAndCounts) {
     const int64_t D = c.articulation.dim, M = c.articulation.mlp_dim;
     const int64_t in = F + c.encoder.token_dim + 9 * (1 + 2 * c.articulation.position_frequencies);
     const int64_t block = 4 * D + 3 * D * D + D * D + D + D * M + M + M * D + D;
-    EXPECT_EQ(count("articulation"), in * D + D + 2 * D + c.articulation.blocks * block + 3 * D + 3) << name;
+    const int64_t image = c.articulation.image_tokens > 0
+                              ? (c.encoder.token_dim + 2 * (1 + 2 * c.articulation.position_frequencies)) * D + 3 * D
+                              : 0;
+    EXPECT_EQ(count("articulation"), in * D + D + 2 * D + image + c.articulation.blocks * block + 3 * D + 3)
+        << name;
     EXPECT_EQ(store.numel(), count("sdf") + count("deform") + count("articulation"));
     EXPECT_TRUE(store.contains("sdf.in_layer.bias"));
     EXPECT_TRUE(store.contains("sdf.mlp.network.0.weight"));

@@ -200,24 +200,30 @@ Tensor test_w2c(int64_t N) {
 }
 
 void add_articulation_cases(GradcheckRegistry& r) {
-  for (bool extra : {false, true}) {
+  const Tensor q = quadruped_points();
+  const PosingState st = estimate_posing(Tensor(Shape{1, 40, 3}, std::span<const real>(q.data(), 120)), 1, 1);
+  Tensor bones(Shape{2, 20, 2, 3});
+  for (int n = 0; n < 2; ++n)
+    for (int64_t i = 0; i < 120; ++i) bones[n * 120 + i] = st.rest_bones[i] * real(n ? 0.8 : 1.0);
+  const Tensor w2c = test_w2c(2);
+  auto add = [&](const std::string& name, const ArticulationOptions& o, int64_t grid, uint64_t seed) {
     auto store = std::make_shared<ParamStore>();
-    Rng rng(31);
-    ArticulationOptions o = tiny_articulation();
-    o.constraints.extra_constraints = extra;
+    Rng rng(seed);
     auto net = std::make_shared<ArticulationNetwork>(store->scope("articulation"), o, rng);
-    const Tensor q = quadruped_points();
-    const PosingState st = estimate_posing(Tensor(Shape{1, 40, 3}, std::span<const real>(q.data(), 120)), 1, 1);
-    Tensor bones(Shape{2, 20, 2, 3});
-    for (int n = 0; n < 2; ++n)
-      for (int64_t i = 0; i < 120; ++i) bones[n * 120 + i] = st.rest_bones[i] * real(n ? 0.8 : 1.0);
-    const Tensor w2c = test_w2c(2);
-    add_module_case(r, std::string("shape/articulation") + (extra ? "/extra_constraints" : ""), store,
-                    randn_inputs({Shape{2, 4}, Shape{2, 3, 3, 5}}), {},
+    add_module_case(r, name, store, randn_inputs({Shape{2, 4}, Shape{2, grid, grid, 5}}), {},
                     [net, bones, w2c](const ParamVars& pv, std::span<const Var> d) {
                       return net->forward(pv, d[0], d[1], bones, w2c, Perspective{});
                     });
+  };
+  for (bool extra : {false, true}) {
+    ArticulationOptions o = tiny_articulation();
+    o.constraints.extra_constraints = extra;
+    add(std::string("shape/articulation") + (extra ? "/extra_constraints" : ""), o, 3, 31);
   }
+  // Image tokens: a 2 x 2 grid pooled from a 4 x 4 token map joins the bone tokens.
+  ArticulationOptions o = tiny_articulation();
+  o.image_tokens = 2;
+  add("shape/articulation/image_tokens", o, 4, 37);
 }
 
 void add_posing_cases(GradcheckRegistry& r) {
