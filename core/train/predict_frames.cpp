@@ -15,6 +15,8 @@
 #include "core/train/checkpoints.h"
 #include "core/train/stack_clips.h"
 #include "nn/checkpoint.h"
+#include "nn/optim.h"
+#include "nn/params.h"
 #include "nn/safetensors.h"
 #include "render/skeleton.h"
 #include "render/skeleton_angles.h"
@@ -110,13 +112,16 @@ AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch&
   const AngleConstraints constraints = model.shape().articulation.options().constraints;
   Tensor p_selected(Shape{N});
   std::fill_n(p_selected.data(), N, real(0.25));  // 4 p = 1: every frame counts as it is
+  // The raw angles are the one parameter of a store of their own, stepped by nn's Adam (PyTorch's
+  // defaults: betas 0.9, 0.999, eps 1e-8). The last step's loss is measured after it.
+  ParamStore angles;
+  Param& raw = angles.add("raw", raw_start);
+  angles.finalize();
+  Adam adam(angles, {.lr = lr});
   AngleFit fit;
-  fit.raw = raw_start;
-  // Plain Adam (betas 0.9, 0.999, eps 1e-8); the last step's loss is measured after it.
-  std::vector<double> m(size_t(fit.raw.numel()), 0.0), v(size_t(fit.raw.numel()), 0.0);
   for (int step = 1; step <= steps + 1; ++step) {
     Tape tape;
-    Var leaf = tape.input(fit.raw);
+    Var leaf = angles.bind(tape, raw);
     const Reconstruction r = model.reconstruct(tape, frames, iter, false, [&](const PosingState&) {
       return constrain_bone_angles(leaf, constraints);
     });
@@ -129,16 +134,11 @@ AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch&
     if (step == 1) fit.first_loss = loss;
     fit.last_loss = loss;
     if (step > steps) break;
+    adam.zero_grad();
     tape.backward(losses.total);
-    const Tensor g = leaf.grad_tensor();
-    const double c1 = 1 - std::pow(0.9, step), c2 = 1 - std::pow(0.999, step);
-    for (int64_t i = 0; i < fit.raw.numel(); ++i) {
-      const double gi = double(g.data()[i]);
-      m[size_t(i)] = 0.9 * m[size_t(i)] + 0.1 * gi;
-      v[size_t(i)] = 0.999 * v[size_t(i)] + 0.001 * gi * gi;
-      fit.raw.data()[i] -= real(lr * (m[size_t(i)] / c1) / (std::sqrt(v[size_t(i)] / c2) + 1e-8));
-    }
+    adam.step();
   }
+  fit.raw = raw.value_tensor();
   return fit;
 }
 
