@@ -353,6 +353,8 @@ PhaseOutcome run_phase(StepModel& model, data::ClipLoader& loader, const config:
     LogRecord rec;
     rec.phase = opt.phase;
     rec.lr = phase.lr;
+    for (size_t g = 1; g < adam.groups().size(); ++g)
+      rec.lr_groups.emplace_back(adam.groups()[g].prefix, adam.groups()[g].lr);
     rec.losses.emplace_back("total", sums[0]);
     for (size_t i = 0; i < names.size(); ++i) rec.losses.emplace_back(names[i], sums[i + 1]);
     if (bad.empty()) {

@@ -56,6 +56,11 @@ std::string log_record_to_json(const LogRecord& r) {
   for (const auto& [k, v] : r.losses) losses[k] = v;  // non-finite values become null
   j["losses"] = losses;
   j["lr"] = r.lr;
+  if (!r.lr_groups.empty()) {
+    json groups = json::object();
+    for (const auto& [prefix, lr] : r.lr_groups) groups[prefix] = lr;
+    j["lr_groups"] = groups;
+  }
   j["sec_per_iter"] = r.sec_per_iter;
   if (!r.skipped.empty()) j["skipped"] = r.skipped;
   return j.dump();
@@ -77,6 +82,9 @@ std::vector<LogRecord> read_log(const fs::path& path) {
       for (auto it = j["losses"].begin(); it != j["losses"].end(); ++it)
         r.losses.emplace_back(it.key(), it.value().is_number() ? it.value().get<double>() : std::nan(""));
     r.lr = j.value("lr", 0.0);
+    if (j.contains("lr_groups") && j["lr_groups"].is_object())
+      for (auto it = j["lr_groups"].begin(); it != j["lr_groups"].end(); ++it)
+        if (it.value().is_number()) r.lr_groups.emplace_back(it.key(), it.value().get<double>());
     r.sec_per_iter = j.value("sec_per_iter", 0.0);
     r.skipped = j.value("skipped", "");
     out.push_back(std::move(r));

@@ -4,7 +4,8 @@
 // log.jsonl holds one JSON object per logged step:
 //   {"iter": 120, "phase": "pretrain", "losses": {"total": 1.5, "mask": 0.02, ...}, "lr": 0.0001,
 //    "sec_per_iter": 0.31}
-// and, for a step whose loss or gradient was not finite, "skipped": "<term>". Lines are appended
+// with "lr_groups": {"articulation": 0.001, ...} when prefixes have rates of their own, and, for a
+// step whose loss or gradient was not finite, "skipped": "<term>". Lines are appended
 // and flushed one at a time; a line torn by a kill is ignored by read_log and dropped on resume.
 //
 // Resume rule: the new configuration must equal the run's config.json except for fields that do
@@ -25,6 +26,7 @@ struct LogRecord {
   std::string phase;
   std::vector<std::pair<std::string, double>> losses;  // "total" first, then the terms in the model's order
   double lr = 0;
+  std::vector<std::pair<std::string, double>> lr_groups;  // prefix, rate (train.<phase>.lr_groups)
   double sec_per_iter = 0;
   std::string skipped;  // non-empty: the step was skipped because this term (or "gradient") was not finite
 };

@@ -212,6 +212,12 @@ TEST_F(Driver, LrGroupsGiveAPrefixItsOwnRate) {
     EXPECT_NEAR(largest, rate, 1e-5) << p.name();
     ++i;
   }
+  const std::vector<LogRecord> log = read_log(run("lr") / "log.jsonl");  // the rates are logged
+  ASSERT_FALSE(log.empty());
+  EXPECT_DOUBLE_EQ(log.back().lr, 0.05);
+  ASSERT_EQ(log.back().lr_groups.size(), 1u);
+  EXPECT_EQ(log.back().lr_groups[0].first, "head");
+  EXPECT_DOUBLE_EQ(log.back().lr_groups[0].second, 0.2);
   cfg.train.pretrain.lr_groups = {{"haed", 0.2}};
   try {
     run_toy(data_, run("lr2"), cfg);

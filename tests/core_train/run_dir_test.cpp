@@ -93,6 +93,7 @@ TEST(RunDir, LogRoundTripsSkipsTornLinesAndTruncatesOnResume) {
     rec.phase = "stage1";
     rec.losses = {{"total", 1.0 / i}, {"mask", 0.5 / i}};
     rec.lr = 1e-4;
+    if (i == 2) rec.lr_groups = {{"articulation", 1e-3}, {"encoder.stem", 2e-4}};
     rec.sec_per_iter = 0.25;
     r.append_log(rec);
   }
@@ -105,6 +106,10 @@ TEST(RunDir, LogRoundTripsSkipsTornLinesAndTruncatesOnResume) {
   EXPECT_EQ(log[2].losses[1].first, "mask");
   EXPECT_DOUBLE_EQ(log[2].losses[1].second, 0.5 / 3);
   EXPECT_DOUBLE_EQ(log[2].lr, 1e-4);
+  EXPECT_TRUE(log[2].lr_groups.empty());
+  ASSERT_EQ(log[1].lr_groups.size(), 2u);
+  EXPECT_EQ(log[1].lr_groups[1].first, "encoder.stem");
+  EXPECT_DOUBLE_EQ(log[1].lr_groups[1].second, 2e-4);
   r.truncate_log(3);
   log = r.read_log();
   ASSERT_EQ(log.size(), 3u);
