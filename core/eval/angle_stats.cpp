@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -37,11 +38,40 @@ void accumulate(const Tensor& s, int64_t T, const std::vector<int>& bones, Angle
     }
 }
 
+double temporal_std(const std::vector<double>& x) {
+  double mean = 0;
+  for (double v : x) mean += v / double(x.size());
+  double var = 0;
+  for (double v : x) var += (v - mean) * (v - mean);
+  return std::sqrt(var / double(x.size()));
+}
+
+// Adds the in-phase and anti-phase swing of the pairs (a[k], b[k]) of sequence s into g (divided
+// by the count at the end).
+void accumulate_pairs(const Tensor& s, int64_t T, const std::array<int, 2>& a, const std::array<int, 2>& b,
+                      AngleGroupStats& g) {
+  std::vector<double> in(static_cast<size_t>(T)), anti(static_cast<size_t>(T));
+  for (size_t k = 0; k < a.size(); ++k) {
+    for (int64_t t = 0; t < T; ++t) {
+      const double x = double(s[(t * kNumBones + a[k]) * 3]), y = double(s[(t * kNumBones + b[k]) * 3]);
+      in[size_t(t)] = (x + y) / 2;
+      anti[size_t(t)] = (x - y) / 2;
+    }
+    g.swing_in_phase_std_deg += temporal_std(in) * kDeg;
+    g.swing_anti_phase_std_deg += temporal_std(anti) * kDeg;
+  }
+}
+
 void divide(AngleGroupStats& g, double n) {
   for (int axis = 0; axis < 3; ++axis) {
     g.std_deg[size_t(axis)] /= n;
     g.mean_abs_deg[size_t(axis)] /= n;
   }
+}
+
+void divide_pairs(AngleGroupStats& g, double n) {
+  g.swing_in_phase_std_deg /= n;
+  g.swing_anti_phase_std_deg /= n;
 }
 
 }  // namespace
@@ -67,6 +97,9 @@ AngleStats angle_stats(const std::vector<Tensor>& sequences) {
     accumulate(s, sh[0], top, r.leg_top);
     accumulate(s, sh[0], middle, r.leg_middle);
     accumulate(s, sh[0], foot, r.leg_foot);
+    // Pairs: front Q0 with Q3, hind Q1 with Q2 (render/skeleton.h); bone = level + 3q.
+    for (auto [level, g] : {std::pair{8, &r.leg_foot}, std::pair{9, &r.leg_middle}, std::pair{10, &r.leg_top}})
+      accumulate_pairs(s, sh[0], {level, level + 3}, {level + 9, level + 6}, *g);
     r.frames += int(sh[0]);
   }
   r.sequences = int(sequences.size());
@@ -74,6 +107,7 @@ AngleStats angle_stats(const std::vector<Tensor>& sequences) {
   divide(r.leg_top, double(top.size()) * r.sequences);
   divide(r.leg_middle, double(middle.size()) * r.sequences);
   divide(r.leg_foot, double(foot.size()) * r.sequences);
+  for (AngleGroupStats* g : {&r.leg_top, &r.leg_middle, &r.leg_foot}) divide_pairs(*g, 2.0 * r.sequences);
   return r;
 }
 
@@ -103,9 +137,15 @@ std::string angle_stats_json(const AngleStats& a) {
   const auto group = [](const AngleGroupStats& g) {
     return nlohmann::json{{"std_deg", g.std_deg}, {"mean_abs_deg", g.mean_abs_deg}};
   };
-  const nlohmann::json j = {{"body", group(a.body)},         {"leg_top", group(a.leg_top)},
-                            {"leg_middle", group(a.leg_middle)}, {"leg_foot", group(a.leg_foot)},
-                            {"sequences", a.sequences},      {"frames", a.frames}};
+  const auto leg = [&](const AngleGroupStats& g) {
+    nlohmann::json j = group(g);
+    j["swing_in_phase_std_deg"] = g.swing_in_phase_std_deg;
+    j["swing_anti_phase_std_deg"] = g.swing_anti_phase_std_deg;
+    return j;
+  };
+  const nlohmann::json j = {{"body", group(a.body)},       {"leg_top", leg(a.leg_top)},
+                            {"leg_middle", leg(a.leg_middle)}, {"leg_foot", leg(a.leg_foot)},
+                            {"sequences", a.sequences},    {"frames", a.frames}};
   return j.dump();
 }
 

@@ -47,6 +47,37 @@ TEST(AngleStats, SwingAndConstantBendHaveTheirClosedForms) {
   EXPECT_EQ(r.body.std_deg[0], 0);
 }
 
+// Top bones swinging A sin: the right legs (Q0, Q1) as `right` times it, the left (Q3, Q2) as
+// `left` times it.
+Tensor pair_swing(int64_t T, double A, double right, double left) {
+  Tensor s(Shape{T, 20, 3});
+  for (int64_t t = 0; t < T; ++t) {
+    const double v = A * std::sin(2 * kPi * double(t) / double(T));
+    for (int q = 0; q < 4; ++q) s[(t * 20 + 10 + 3 * q) * 3 + 0] = real(v * (q < 2 ? right : left));
+  }
+  return s;
+}
+
+TEST(AngleStats, PairSwingSplitsIntoInPhaseAndAntiPhase) {
+  const double A = 0.5, deg = 180 / kPi, unit = A / std::sqrt(2.0) * deg;
+  const AngleStats walk = angle_stats({pair_swing(400, A, 1, -1)});  // the legs of a pair opposed
+  EXPECT_NEAR(walk.leg_top.swing_anti_phase_std_deg, unit, 1e-3);
+  EXPECT_NEAR(walk.leg_top.swing_in_phase_std_deg, 0, 1e-9);
+  EXPECT_NEAR(walk.leg_top.std_deg[0], unit, 1e-3);
+  const AngleStats bound = angle_stats({pair_swing(400, A, 1, 1)});  // both legs alike
+  EXPECT_NEAR(bound.leg_top.swing_in_phase_std_deg, unit, 1e-3);
+  EXPECT_NEAR(bound.leg_top.swing_anti_phase_std_deg, 0, 1e-9);
+  // One leg of each pair still: half of the swing each way.
+  const AngleStats one = angle_stats({pair_swing(400, A, 1, 0)});
+  EXPECT_NEAR(one.leg_top.swing_in_phase_std_deg, unit / 2, 1e-3);
+  EXPECT_NEAR(one.leg_top.swing_anti_phase_std_deg, unit / 2, 1e-3);
+  EXPECT_EQ(one.leg_middle.swing_in_phase_std_deg, 0);
+  EXPECT_EQ(one.leg_foot.swing_anti_phase_std_deg, 0);
+  const nlohmann::json j = nlohmann::json::parse(angle_stats_json(walk));
+  EXPECT_NEAR(j.at("leg_top").at("swing_anti_phase_std_deg").get<double>(), unit, 1e-3);
+  EXPECT_FALSE(j.at("body").contains("swing_anti_phase_std_deg"));
+}
+
 TEST(AngleStats, AveragesOverSequences) {
   // A still sequence beside a swinging one halves the swing's statistics.
   const AngleStats r = angle_stats({swing(400, 0.5, 0), swing(400, 0, 0)});
