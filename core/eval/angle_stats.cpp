@@ -17,33 +17,27 @@ namespace {
 
 constexpr double kDeg = 180.0 / 3.14159265358979323846;
 
-// Adds sequence s's per-axis statistics of `bones` into g (divided by the count at the end).
-void accumulate(const Tensor& s, int64_t T, const std::vector<int>& bones, AngleGroupStats& g) {
-  for (int b : bones)
-    for (int axis = 0; axis < 3; ++axis) {
-      double sum = 0, sum_abs = 0;
-      for (int64_t t = 0; t < T; ++t) {
-        const double a = double(s[(t * kNumBones + b) * 3 + axis]);
-        sum += a;
-        sum_abs += std::fabs(a);
-      }
-      const double mean = sum / double(T);
-      double var = 0;
-      for (int64_t t = 0; t < T; ++t) {
-        const double d = double(s[(t * kNumBones + b) * 3 + axis]) - mean;
-        var += d * d;
-      }
-      g.std_deg[size_t(axis)] += std::sqrt(var / double(T)) * kDeg;
-      g.mean_abs_deg[size_t(axis)] += sum_abs / double(T) * kDeg;
-    }
-}
-
 double temporal_std(const std::vector<double>& x) {
   double mean = 0;
   for (double v : x) mean += v / double(x.size());
   double var = 0;
   for (double v : x) var += (v - mean) * (v - mean);
   return std::sqrt(var / double(x.size()));
+}
+
+// Adds sequence s's per-axis statistics of `bones` into g (divided by the count at the end).
+void accumulate(const Tensor& s, int64_t T, const std::vector<int>& bones, AngleGroupStats& g) {
+  std::vector<double> a(static_cast<size_t>(T));
+  for (int b : bones)
+    for (int axis = 0; axis < 3; ++axis) {
+      double sum_abs = 0;
+      for (int64_t t = 0; t < T; ++t) {
+        a[size_t(t)] = double(s[(t * kNumBones + b) * 3 + axis]);
+        sum_abs += std::fabs(a[size_t(t)]);
+      }
+      g.std_deg[size_t(axis)] += temporal_std(a) * kDeg;
+      g.mean_abs_deg[size_t(axis)] += sum_abs / double(T) * kDeg;
+    }
 }
 
 // Adds the in-phase and anti-phase swing of the pairs (a[k], b[k]) of sequence s into g (divided

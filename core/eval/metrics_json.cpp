@@ -108,8 +108,10 @@ std::string metrics_to_json(const EvalReport& r) {
       {"azimuth_error_deg", "mean |predicted - ground-truth camera yaw around the animal|, wrapped to [0, 180]"},
       {"angles", "the predicted bone angles per group (8 body bones; the 4 legs' top, middle and foot bones) and Euler "
                  "axis (x is a leg's sagittal swing): std_deg, the standard deviation over a sequence's frames, and "
-                 "mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the sequences; null "
-                 "while articulation is off"}};
+                 "mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the sequences; "
+                 "for the leg groups also swing_in_phase_std_deg and swing_anti_phase_std_deg, the standard "
+                 "deviations of (a + b) / 2 and (a - b) / 2 of the x angles of each left/right pair (front, hind); "
+                 "null while articulation is off"}};
   return j.dump(2) + "\n";
 }
 

@@ -345,7 +345,9 @@ std::string add_motion_metrics(const std::string& metrics_json, const MotionEval
   d["recon_angles"] =
       "the stage-1 reconstructions' bone angles per group (8 body bones; the 4 legs' top, middle and foot bones), "
       "per Euler axis x, y, z (x is a leg's sagittal swing): std_deg, the standard deviation over a window's frames, "
-      "and mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the windows";
+      "and mean_abs_deg, the mean |angle|, in degrees, averaged over the group's bones and the windows; for the leg "
+      "groups also swing_in_phase_std_deg and swing_anti_phase_std_deg, the standard deviations of (a + b) / 2 and "
+      "(a - b) / 2 of the x angles of each left/right pair (front, hind)";
   d["motion_strength"] =
       "mean of the top 5% DIS optical-flow magnitudes between consecutive frames, px at 256x256, of sampled motion "
       "on the mean shape rendered from a fixed predicted camera";

@@ -103,7 +103,8 @@ Var bone_features(Var feat_key, Var tokens, const Tensor& uv) {
 
 ArticulationNetwork::ArticulationNetwork(ParamScope scope, const ArticulationOptions& o, Rng& rng) : o_(o) {
   PONY_CHECK(o.dim >= 1 && o.blocks >= 0 && o.heads >= 1 && o.dim % o.heads == 0 && o.mlp_dim >= 1 &&
-                 o.position_frequencies >= 0 && o.image_tokens >= 0 && o.feat_dim >= 1 && o.token_dim >= 1 && o.bones >= 1,
+                 o.position_frequencies >= 0 && o.image_tokens >= 0 && o.feat_dim >= 1 && o.token_dim >= 1 &&
+                 o.bones >= 1,
              "ArticulationNetwork: dim ", o.dim, ", blocks ", o.blocks, ", heads ", o.heads, ", mlp_dim ", o.mlp_dim,
              ", image_tokens ", o.image_tokens, ", feat_dim ", o.feat_dim, ", token_dim ", o.token_dim,
              ": expected positive sizes (image_tokens >= 0), dim % heads == 0");
@@ -151,7 +152,7 @@ Var ArticulationNetwork::raw(const ParamVars& pv, Var feat_key, Var tokens, cons
     for (int64_t n = 0; n < N; ++n) std::copy_n(centres.data(), 2 * M, grid.data() + n * 2 * M);
     Var sampled = grid_sample(permute(tokens, {0, 3, 1, 2}), t.constant(grid));  // [N,C,1,M]
     Var image = permute(reshape(sampled, {N, C, M}), {0, 2, 1});                  // [N,M,C]
-    Var where = emb.forward(t.constant(centres.reshaped(Shape{1, M, 2})));              // [1,M,34]
+    Var where = emb.forward(t.constant(centres.reshaped(Shape{1, M, 2})));         // [1,M,34]
     Var y = image_linear_.forward(pv, concat({image, expand(where, Shape{N, M, image_code_dim()})}, 2),
                                   Activation::kGelu);
     x = concat({x, image_norm_.forward(pv, y)}, 1);  // [N,J+M,dim]

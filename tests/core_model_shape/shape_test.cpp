@@ -376,7 +376,8 @@ TEST(Articulation, ImageTokensLetEveryCellReachTheAngles) {
     const Tensor before = angles(tok);
     ASSERT_EQ(before.shape(), Shape({N, 20, 3}));
     Tensor changed = tok;
-    for (int64_t k = 0; k < c.encoder.token_dim; ++k) changed[((0 * G + far_r) * G + far_c) * c.encoder.token_dim + k] += 3;
+    for (int64_t k = 0; k < c.encoder.token_dim; ++k)
+      changed[((0 * G + far_r) * G + far_c) * c.encoder.token_dim + k] += 3;  // frame 0 only
     const Tensor after = angles(changed);
     double first = 0, second = 0;  // frame 0 was changed, frame 1 was not
     for (int64_t i = 0; i < 60; ++i) first = std::max(first, double(std::abs(after[i] - before[i])));
