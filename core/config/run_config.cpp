@@ -49,6 +49,7 @@ template <class V> void visit(V& v, SkeletonConfig& c) {
 template <class V> void visit(V& v, ArticulationConfig& c) {
   v("dim", c.dim), v("blocks", c.blocks), v("heads", c.heads), v("mlp_dim", c.mlp_dim);
   v("position_frequencies", c.position_frequencies), v("image_tokens", c.image_tokens);
+  v("leg_swap", c.leg_swap);
 }
 template <class V> void visit(V& v, VaeConfig& c) {
   v("latent_dim", c.latent_dim), v("layers", c.layers), v("heads", c.heads), v("ff_dim", c.ff_dim);

@@ -72,6 +72,7 @@ struct ArticulationConfig {
   int mlp_dim = 512;
   int position_frequencies = 8;
   int image_tokens = 0;  // M x M image tokens in the attention (ours; 0: the reference's bone tokens only)
+  bool leg_swap = false;  // the leg-swap hypotheses (ours, core/model/leg_swap.h; false: the reference)
 };
 
 struct RenderConfig {

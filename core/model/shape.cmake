@@ -7,5 +7,6 @@ list(APPEND PONY_MODEL_SOURCES
   deformation.cpp
   articulation.cpp
   posing.cpp
+  leg_swap.cpp
   shape_model.cpp)
 list(APPEND PONY_MODEL_CASE_SOURCES cases/shape_cases.cpp)

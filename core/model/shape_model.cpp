@@ -32,7 +32,8 @@ int ShapeModel::grid_resolution(int64_t iter) const {
 
 PosedMeshes shape_forward(const ParamVars& pv, const ShapeModel& model, const BaseMesh& base,
                           const EncoderOutput& encoder, Var w2c, const Perspective& perspective, int B, int T,
-                          int64_t iter, PosingState* state, const ArticulateFn& articulate) {
+                          int64_t iter, PosingState* state, const ArticulateFn& articulate,
+                          const AdjustAnglesFn& adjust) {
   const ShapeSchedule& s = model.options().schedule;
   PONY_CHECK(base.num_vertices() > 0, "shape_forward: the base mesh is empty");
   PONY_CHECK(B >= 1 && T >= 1, "shape_forward: B ", B, ", T ", T, ", expected >= 1");
@@ -49,8 +50,10 @@ PosedMeshes shape_forward(const ParamVars& pv, const ShapeModel& model, const Ba
   Var angles;
   if (articulate)
     angles = articulate(st);
-  else if (iter >= s.articulation_iter)
+  else if (iter >= s.articulation_iter) {
     angles = model.articulation.forward(pv, encoder.feat_key, encoder.tokens, st.rest_bones, w2c.value(), perspective);
+    if (adjust) angles = adjust(angles, instance.value(), st);
+  }
   PosedMeshes out = pose_meshes(dv, instance, angles, st);
   if (state) *state = std::move(st);
   return out;

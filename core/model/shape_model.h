@@ -66,12 +66,16 @@ class ShapeModel {
 // Where bone angles [N,20,3] come from instead of the articulation network (the motion VAE's
 // decoded angles in stage 2's render losses); called with the estimated posing state.
 using ArticulateFn = std::function<Var(const PosingState&)>;
+// Changes the articulation network's angles before posing (the leg-swap hypotheses, leg_swap.h);
+// called with the angles, the unposed instance meshes' values [N,V,3] and the posing state.
+using AdjustAnglesFn = std::function<Var(Var angles, const Tensor& instance, const PosingState&)>;
 
 // See the header comment. `state`, if given, receives the skeletons, rest pose and weights (for
 // export and the motion VAE's inputs). `articulate`, if given, replaces the articulation network
-// whatever the iteration.
+// whatever the iteration; `adjust`, if given, changes the network's angles (not `articulate`'s).
 PosedMeshes shape_forward(const ParamVars& pv, const ShapeModel& model, const BaseMesh& base,
                           const EncoderOutput& encoder, Var w2c, const Perspective& perspective, int B, int T,
-                          int64_t iter, PosingState* state = nullptr, const ArticulateFn& articulate = nullptr);
+                          int64_t iter, PosingState* state = nullptr, const ArticulateFn& articulate = nullptr,
+                          const AdjustAnglesFn& adjust = nullptr);
 
 PONY_NS_END

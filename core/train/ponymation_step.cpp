@@ -6,6 +6,7 @@
 #include "autodiff/error.h"
 #include "autodiff/ops.h"
 #include "autodiff/profile.h"
+#include "core/model/leg_swap.h"
 #include "core/model/losses.h"
 #include "core/model/renderer.h"
 
@@ -88,8 +89,15 @@ Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch,
   const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
   r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);
   part.switch_to(profile::Part::kDeform);
+  AdjustAnglesFn swap_legs;
+  if (config_.articulation.leg_swap && batch.mask.numel() > 0)
+    swap_legs = [&](Var angles, const Tensor& instance, const PosingState& st) {
+      r.leg_swaps = choose_leg_swaps(angles.value(), instance, st, r.base.faces, r.viewpoint.w2c.value(),
+                                     perspective_, batch, config_.render);
+      return swap_leg_pairs(angles, r.leg_swaps);
+    };
   r.meshes = shape_forward(pv, *shape_, r.base, r.encoder, r.viewpoint.w2c, perspective_, batch.B, batch.T, iter,
-                           nullptr, articulate);
+                           nullptr, articulate, swap_legs);
   part.switch_to(profile::Part::kRaster);
   r.render = render(pv, *appearance_, r.meshes.posed, r.base, r.viewpoint.w2c, r.encoder.feat_out, config_.render,
                     perspective_);
@@ -124,6 +132,13 @@ StepResult PonymationModel::step(Tape& tape, const FrameBatch& batch, int64_t it
   StepResult out;
   out.total = losses.total;
   out.terms = losses.terms;
+  // Logged only (not in the total): the fraction of frames whose front or hind pair was swapped.
+  if (r.leg_swaps.numel() > 0) {
+    double front = 0, hind = 0;
+    for (int64_t n = 0; n < N; ++n) front += double(r.leg_swaps[n * 2]), hind += double(r.leg_swaps[n * 2 + 1]);
+    out.terms.emplace_back("leg_swap_front", front / double(N));
+    out.terms.emplace_back("leg_swap_hind", hind / double(N));
+  }
   part.switch_to(profile::Part::kOther);
   if (context().want_vis) {
     const int size = batch.H;

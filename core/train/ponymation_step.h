@@ -5,7 +5,9 @@
 //   encoder(batch) -> tokens, feat_key, feat_out, pose_raw
 //   predict_viewpoint(pose_raw, iter) -> w2c of the selected hypothesis, its probability and logit
 //   base shape: SDF on the tet grid (jittered while training) -> DMTet mesh
-//   shape_forward: averaged deformation, skeleton, articulation (from schedule gates), LBS
+//   shape_forward: averaged deformation, skeleton, articulation (from schedule gates), LBS;
+//     with articulation.leg_swap, the network's angles take the leg-swap hypothesis that best
+//     explains each frame's mask (core/model/leg_swap.h), in training and in prediction alike
 //   render: rasterize, texture/feature fields on covered pixels, diffuse shading, soft mask
 //   compute_losses: REFERENCE.md section 9 with the config's weights and the schedule's gates
 // Parameters live in one store under "encoder", "sdf", "deform", "articulation", "texture",
@@ -34,6 +36,7 @@ struct Reconstruction {
   BaseMesh base;
   PosedMeshes meshes;
   RenderOutput render;
+  Tensor leg_swaps;  // [N,2] (front, hind) with articulation.leg_swap once the network runs; else empty
 };
 
 class PonymationModel : public StepModel {

@@ -1,6 +1,7 @@
 // e2e_train_test.cpp: `tiny` trained for a few dozen steps on a procedural dataset made here:
 // the losses fall and the rendered mask's IoU with the ground truth rises; a run directory with
-// its log, checkpoints, plot and vis images is written; the whole forward is deterministic.
+// its log, checkpoints, plot and vis images is written; the whole forward is deterministic; the
+// mirror-equivariant pose mirrors the reconstruction; the leg-swap hypotheses are wired in.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -13,6 +14,8 @@
 #include "core/data/clip_loader.h"
 #include "core/data/dataset_scan.h"
 #include "core/model/encoder.h"
+#include "core/model/leg_swap.h"
+#include "core/model/losses.h"
 #include "core/synth/synth.h"
 #include "core/train/phase_driver.h"
 #include "core/train/ponymation_step.h"
@@ -201,4 +204,48 @@ TEST(EndToEnd, MirrorEquivariantPoseMirrorsTheReconstruction) {
   }
   EXPECT_GT(covered, 0);
   EXPECT_GT(double(agree) / double(ma.numel()), 0.98);
+}
+
+TEST(EndToEnd, LegSwapPosesEachFrameWithTheAssignmentItsMaskPrefers) {
+  // articulation.leg_swap adds no parameters, so the same seed builds the same model with and
+  // without it; with it, each frame's angles are the network's with the chosen pairs swapped, and
+  // no frame's mask term is worse than the network's own assignment gives.
+  Scratch dir;
+  const fs::path data = dir.path / "data";
+  make_dataset(data, 1, 4, 7, "walk");
+  config::RunConfig cfg = test_config();
+  const FrameBatch batch = first_clip(data, cfg);
+  train::PonymationModel plain(cfg, false);
+  cfg.articulation.leg_swap = true;
+  train::PonymationModel swapping(cfg, false);
+  Tape tape;
+  NoGradGuard ng;
+  const int64_t iter = 1000;  // past every gate
+  const train::Reconstruction a = plain.reconstruct(tape, batch, iter, false);
+  const train::Reconstruction b = swapping.reconstruct(tape, batch, iter, false);
+  EXPECT_EQ(a.leg_swaps.numel(), 0);
+  const int64_t N = batch.frames();
+  ASSERT_EQ(b.leg_swaps.shape(), Shape({N, 2}));
+  // This seed's untrained network gets some pair swapped, so the checks below compare different
+  // assignments, not only equal ones.
+  double swapped = 0;
+  for (int64_t i = 0; i < b.leg_swaps.numel(); ++i) swapped += double(b.leg_swaps[i]);
+  EXPECT_GT(swapped, 0);
+  const Tensor expected = swap_leg_pairs(a.meshes.angles, b.leg_swaps).value(), got = b.meshes.angles.value();
+  ASSERT_EQ(expected.numel(), got.numel());
+  for (int64_t i = 0; i < got.numel(); ++i) ASSERT_EQ(got[i], expected[i]) << i;
+  const Tensor gt = binary_mask(batch.mask);
+  const Tensor la = mask_l2_per_frame(a.render.mask, batch.valid, gt).value();
+  const Tensor lb = mask_l2_per_frame(b.render.mask, batch.valid, gt).value();
+  for (int64_t n = 0; n < N; ++n) EXPECT_LE(lb[n], la[n] + 1e-7) << "frame " << n;
+  // A training step logs the fraction of swapped frames per pair.
+  train::StepResult step = swapping.step(tape, batch, iter);
+  int found = 0;
+  for (const auto& [name, v] : step.terms)
+    if (name == "leg_swap_front" || name == "leg_swap_hind") {
+      ++found;
+      EXPECT_GE(v, 0);
+      EXPECT_LE(v, 1);
+    }
+  EXPECT_EQ(found, 2);
 }

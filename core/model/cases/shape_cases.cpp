@@ -1,5 +1,6 @@
 // shape_cases.cpp: finite-difference checks of the shape side (base_shape.h, deformation.h,
-// articulation.h, posing.h, shape_model.h) at tiny sizes: widths 4-8, grid 16, a few vertices.
+// articulation.h, posing.h, leg_swap.h, shape_model.h) at tiny sizes: widths 4-8, grid 16, a few
+// vertices.
 // Module cases take every parameter of their store as a checked input (a perturbed copy, so that
 // zero biases and unit norms are not special points), as nn/cases/layer_cases.cpp does.
 //
@@ -18,6 +19,7 @@
 #include "autodiff/cases/cases.h"
 #include "autodiff/ops.h"
 #include "core/model/cases/model_cases.h"
+#include "core/model/leg_swap.h"
 #include "core/model/shape_model.h"
 #include "nn/fused_linear.h"
 #include "nn/cases/kink_distance.h"
@@ -238,6 +240,17 @@ void add_posing_cases(GradcheckRegistry& r) {
                [st](Tape& t, std::span<const Var> in) {
                  const PosedMeshes m = pose_meshes(Var{}, in[1], in[0], *st);
                  return concat({reshape(m.posed, {2, 120}), reshape(m.bones, {2, 120})}, 1);
+               }});
+  // The leg-swap hypotheses (leg_swap.h): frame 0 swaps the front pair, frame 1 the hind pair, so
+  // both the permuted and the kept rows carry gradient; then posed as above.
+  Tensor choice(Shape{2, 2});
+  choice[0] = 1, choice[3] = 1;
+  r.push_back({"shape/posing/leg_swap", {case_randn("shape/posing/leg_swap", 0, Shape{2, 20, 3}, 0.5),
+                                         case_randn("shape/posing/leg_swap", 1, Shape{2, 40, 3})},
+               {},
+               [st, choice](Tape& t, std::span<const Var> in) {
+                 const PosedMeshes m = pose_meshes(Var{}, in[1], swap_leg_pairs(in[0], choice), *st);
+                 return concat({reshape(m.posed, {2, 120}), reshape(m.angles, {2, 60})}, 1);
                }});
 }
 
