@@ -23,7 +23,7 @@ void print_help() {
   std::printf(
       "usage: pony eval --model RUN|CHECKPOINT --data DIR --out metrics.json [--split test]\n"
       "                 [--motion [--samples N] [--seed S] [--frames T] [--strength-samples K]]\n"
-      "                 [--fit-angles STEPS [--fit-lr LR]]\n"
+      "                 [--fit-angles STEPS [--fit-lr LR] [--fit-camera LR]]\n"
       "Reconstructs every frame of the split and of the training split (which fits the joint-to-\n"
       "keypoint maps of the velocity and 3D errors) and writes metrics.json with mask_iou, pck,\n"
       "velocity_error, kp3d_error, azimuth_error_deg, angles (how much the predicted body and leg\n"
@@ -45,7 +45,10 @@ void print_help() {
       "              training losses, the model fixed, within the network's angle constraints (the\n"
       "              training split, which fits the keypoint maps, is predicted as usual); the\n"
       "              metrics then say what a better articulation network could reach with this shape\n"
-      "  --fit-lr LR Adam's step on the raw angles (default 0.3; tanh(0.1 raw) x 60 degrees)\n");
+      "  --fit-lr LR Adam's step on the raw angles (default 0.3; tanh(0.1 raw) x 60 degrees)\n"
+      "  --fit-camera LR  also fit a correction of each frame's camera (rotation about the object,\n"
+      "              translation) at Adam's step LR (radians, scene units; e.g. 0.01): what a better\n"
+      "              viewpoint and articulation could reach with this shape, near the chosen view\n");
 }
 
 }  // namespace
@@ -56,7 +59,8 @@ int eval_main(const std::vector<std::string>& argv) {
     return 0;
   }
   Args args(argv, {"motion"},
-            {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples", "fit-angles", "fit-lr"},
+            {"model", "data", "out", "split", "samples", "seed", "frames", "strength-samples", "fit-angles", "fit-lr",
+             "fit-camera"},
             "eval");
   args.reject_positional();
   const auto model_path = args.get("model"), data_dir = args.get("data"), out = args.get("out");
@@ -74,6 +78,10 @@ int eval_main(const std::vector<std::string>& argv) {
   PONY_CHECK(fit.fit_angle_lr > 0 && fit.fit_angle_lr < 1e3, "pony eval: --fit-lr ", fit.fit_angle_lr,
              ", expected a positive step below 1000");
   PONY_CHECK(args.has("fit-angles") || !args.has("fit-lr"), "pony eval: --fit-lr needs --fit-angles");
+  fit.fit_camera_lr = args.get_double("fit-camera", 0);
+  PONY_CHECK(args.has("fit-angles") || !args.has("fit-camera"), "pony eval: --fit-camera needs --fit-angles");
+  PONY_CHECK(!args.has("fit-camera") || (fit.fit_camera_lr > 0 && fit.fit_camera_lr < 10), "pony eval: --fit-camera ",
+             fit.fit_camera_lr, ", expected a positive step below 10");
   PONY_CHECK(!(motion && fit.fit_angle_steps > 0), "pony eval: --fit-angles and --motion do not combine");
   eval::MotionEvalOptions motion_options;
   motion_options.samples = args.get_int("samples", motion_options.samples);

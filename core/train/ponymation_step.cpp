@@ -65,7 +65,7 @@ const MotionVAE& PonymationModel::vae() const {
 }
 
 Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training,
-                                            const ArticulateFn& articulate) {
+                                            const ArticulateFn& articulate, const AdjustCameraFn& adjust_camera) {
   PONY_CHECK(batch.H == config_.render.image_size && batch.W == config_.render.image_size, "model: frames are ",
              batch.W, "x", batch.H, ", the config renders ", config_.render.image_size, "x",
              config_.render.image_size, " (render.image_size)");
@@ -85,6 +85,7 @@ Reconstruction PonymationModel::reconstruct(Tape& tape, const FrameBatch& batch,
     draw.total = context().global_batch * batch.T;
   }
   r.viewpoint = predict_viewpoint(r.encoder.pose_raw, iter, viewpoint_options_, draw);
+  if (adjust_camera) r.viewpoint.w2c = adjust_camera(r.viewpoint.w2c);
   part.switch_to(profile::Part::kSdf);
   const double jitter = training && rng ? shape_->base.sample_jitter(*rng) : 0.0;
   r.base = shape_->base.extract(pv, shape_->grid_resolution(iter), jitter);

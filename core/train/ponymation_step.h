@@ -16,6 +16,7 @@
 // the articulation network (the released code); "all" trains everything (the paper).
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <memory>
 
 #include "core/config/run_config.h"
@@ -28,6 +29,8 @@
 #include "render/camera.h"
 
 namespace pony::train {
+
+using AdjustCameraFn = std::function<Var(Var w2c)>;
 
 // What one forward pass produced (for evaluation and visualisation), without the losses.
 struct Reconstruction {
@@ -50,9 +53,11 @@ class PonymationModel : public StepModel {
   StepResult step(Tape& tape, const FrameBatch& batch, int64_t iter) override;
 
   // The forward pass alone; `training` jitters the grid (with the context's RNG). `articulate`, if
-  // given, supplies the bone angles instead of the articulation network (shape_forward).
+  // given, supplies the bone angles instead of the articulation network (shape_forward);
+  // `adjust_camera`, if given, maps the selected hypothesis' w2c [N,4,4] to the one used from
+  // there on (the fit of predict_frames.h).
   Reconstruction reconstruct(Tape& tape, const FrameBatch& batch, int64_t iter, bool training,
-                             const ArticulateFn& articulate = nullptr);
+                             const ArticulateFn& articulate = nullptr, const AdjustCameraFn& adjust_camera = nullptr);
 
   const config::RunConfig& config() const { return config_; }
   const Perspective& perspective() const { return perspective_; }

@@ -5,8 +5,10 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "autodiff/error.h"
+#include "autodiff/ops.h"
 #include "core/config/run_config.h"
 #include "core/data/clip_loader.h"
 #include "core/data/dataset_scan.h"
@@ -89,12 +91,25 @@ Tensor raw_from_angles(const Tensor& angles, const AngleConstraints& constraints
   return raw;
 }
 
+Var correct_camera(Var w2c, Var correction) {
+  PONY_CHECK(w2c.valid() && w2c.ndim() == 3 && w2c.shape()[1] == 4 && w2c.shape()[2] == 4,
+             "correct_camera: w2c ", w2c.valid() ? w2c.shape().str() : std::string("(empty)"), ", expected [N,4,4]");
+  const int64_t N = w2c.shape()[0];
+  PONY_CHECK(correction.valid() && correction.shape() == Shape({N, 6}), "correct_camera: correction ",
+             correction.valid() ? correction.shape().str() : std::string("(empty)"), ", expected [", N, ",6]");
+  const Var top = slice(w2c, 1, 0, 3);  // [N,3,4]
+  const Var rotation = matmul(slice(top, 2, 0, 3), euler_xyz_to_matrix(slice(correction, 1, 0, 3)));
+  const Var translation = add(slice(top, 2, 3, 4), reshape(slice(correction, 1, 3, 6), {N, 3, 1}));
+  return concat({concat({rotation, translation}, 2), slice(w2c, 1, 3, 4)}, 1);
+}
+
 AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch& frames, const Tensor& raw_start,
-                         int steps, double lr) {
+                         int steps, double lr, double camera_lr) {
   const int64_t N = frames.frames();
   PONY_CHECK(raw_start.shape() == Shape({N, kNumBones, 3}), "fit_bone_angles: raw angles ",
              raw_start.shape().str(), ", expected [", N, ",", kNumBones, ",3]");
-  PONY_CHECK(steps >= 0 && lr > 0, "fit_bone_angles: steps ", steps, " and lr ", lr, " must be >= 0 and positive");
+  PONY_CHECK(steps >= 0 && lr > 0 && camera_lr >= 0, "fit_bone_angles: steps ", steps, ", lr ", lr,
+             " and camera_lr ", camera_lr, " must be >= 0, positive and >= 0");
   // Only the angles need a gradient: the model's parameters are bound as constants meanwhile,
   // and trainable again afterwards, also when a step throws.
   struct FreezeAll {
@@ -114,17 +129,23 @@ AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch&
   std::fill_n(p_selected.data(), N, real(0.25));  // 4 p = 1: every frame counts as it is
   // The raw angles are the one parameter of a store of their own, stepped by nn's Adam (PyTorch's
   // defaults: betas 0.9, 0.999, eps 1e-8). The last step's loss is measured after it.
+  // The camera corrections, when fitted, are a second parameter with a group of their own.
   ParamStore angles;
   Param& raw = angles.add("raw", raw_start);
+  Param* camera = camera_lr > 0 ? &angles.add("camera", Tensor(Shape{N, 6})) : nullptr;
   angles.finalize();
-  Adam adam(angles, {.lr = lr});
+  std::vector<ParamGroup> groups;
+  if (camera) groups.push_back({"camera", camera_lr, std::nullopt});
+  Adam adam(angles, {.lr = lr}, groups);
   AngleFit fit;
   for (int step = 1; step <= steps + 1; ++step) {
     Tape tape;
     Var leaf = angles.bind(tape, raw);
-    const Reconstruction r = model.reconstruct(tape, frames, iter, false, [&](const PosingState&) {
-      return constrain_bone_angles(leaf, constraints);
-    });
+    AdjustCameraFn fit_camera;
+    if (camera) fit_camera = [&](Var w2c) { return correct_camera(w2c, angles.bind(tape, *camera)); };
+    const Reconstruction r = model.reconstruct(
+        tape, frames, iter, false, [&](const PosingState&) { return constrain_bone_angles(leaf, constraints); },
+        fit_camera);
     LossInputs in;
     in.batch = &frames;
     in.render = &r.render;
@@ -139,6 +160,7 @@ AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch&
     adam.step();
   }
   fit.raw = raw.value_tensor();
+  if (camera) fit.camera = camera->value_tensor();
   return fit;
 }
 
@@ -146,8 +168,8 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
                                                  const std::string& split, const PredictOptions& options) {
   const int batch = options.batch;
   PONY_CHECK(batch >= 1, "predict_split: batch must be at least 1");
-  PONY_CHECK(options.fit_angle_steps >= 0 && options.fit_angle_lr > 0,
-             "predict_split: fit_angle_steps must be >= 0 and fit_angle_lr positive");
+  PONY_CHECK(options.fit_angle_steps >= 0 && options.fit_angle_lr > 0 && options.fit_camera_lr >= 0,
+             "predict_split: fit_angle_steps must be >= 0, fit_angle_lr positive and fit_camera_lr >= 0");
   data::ScanOptions so;
   so.features_optional = true;
   const data::DatasetIndex index = data::scan_dataset(root, split, so);
@@ -179,7 +201,7 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
       rows.push_back(int64_t(k) * 2 + j.row);
     }
     const FrameBatch fb = select_frames(stack_clips(clips), rows);
-    Tensor fitted;
+    Tensor fitted, fitted_camera;
     if (options.fit_angle_steps > 0) {
       Tensor start;
       {
@@ -190,7 +212,10 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
         start = r0.meshes.angles.valid() ? raw_from_angles(r0.meshes.angles.value(), c)
                                          : Tensor::zeros(Shape{fb.frames(), kNumBones, 3});
       }
-      fitted = fit_bone_angles(model, iter, fb, start, options.fit_angle_steps, options.fit_angle_lr).raw;
+      AngleFit fit = fit_bone_angles(model, iter, fb, start, options.fit_angle_steps, options.fit_angle_lr,
+                                     options.fit_camera_lr);
+      fitted = std::move(fit.raw);
+      fitted_camera = std::move(fit.camera);
     }
     Tape tape;
     NoGradGuard ng;
@@ -199,7 +224,10 @@ std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t
       use_fitted = [&](const PosingState&) {
         return constrain_bone_angles(tape.constant(fitted), model.shape().articulation.options().constraints);
       };
-    const Reconstruction r = model.reconstruct(tape, fb, iter, false, use_fitted);
+    AdjustCameraFn use_fitted_camera;
+    if (fitted_camera.numel() > 0)
+      use_fitted_camera = [&](Var w2c) { return correct_camera(w2c, tape.constant(fitted_camera)); };
+    const Reconstruction r = model.reconstruct(tape, fb, iter, false, use_fitted, use_fitted_camera);
     const Tensor posed = r.meshes.posed.value(), w2c = r.viewpoint.w2c.value(), mask = r.render.mask.value();
     const Tensor bones = r.meshes.bones.value();
     const Tensor angles = r.meshes.angles.valid() ? r.meshes.angles.value() : Tensor();

@@ -1,8 +1,8 @@
 // predict_frames.h: a trained model's per-frame reconstructions of a dataset split, as the
 // prediction records of core/eval (posed mesh and bone midpoints in camera coordinates, the
 // rendered mask when the model renders at the dataset's resolution, the predicted viewpoint's azimuth),
-// loading a model from a checkpoint, and the articulation-headroom diagnostic (bone angles fitted
-// per frame, fit_bone_angles). Angles are [N,20,3] radians; raw angles the network's outputs
+// loading a model from a checkpoint, and the articulation-headroom diagnostic (bone angles, and
+// optionally the camera, fitted per frame, fit_bone_angles). Angles are [N,20,3] radians; raw angles the network's outputs
 // before tanh(0.1 raw) times the per-bone scale (render/skeleton_angles.h).
 #pragma once
 #include <filesystem>
@@ -37,7 +37,17 @@ struct PredictOptions {
   // with and without fitting is what a better articulation network could gain with this shape.
   int fit_angle_steps = 0;
   double fit_angle_lr = 0.3;  // Adam's step in raw units (about 1.8 degrees at 60 degrees' scale)
+  // With fit_camera_lr > 0, the same steps also fit a correction of each frame's camera
+  // (correct_camera; Adam's step of this size in radians and scene units): the gap then bounds
+  // what a better viewpoint and articulation could gain with this shape. It cannot leave the
+  // hypothesis the pose head chose (a local fit), so a flipped view stays flipped.
+  double fit_camera_lr = 0;
 };
+
+// The camera with a correction: w2c' = [R E(c_r) | t + c_t] for w2c = [R | t], E the XYZ Euler
+// rotation of c_r = correction[:, 0:3] (about the object's origin, in its frame) and c_t =
+// correction[:, 3:6] (camera frame). correction [N,6], w2c [N,4,4] -> [N,4,4]; zero is the identity.
+Var correct_camera(Var w2c, Var correction);
 
 // Raw angles [N,20,3] whose constraint map (constrain_bone_angles) gives `angles`: atanh(angle /
 // scale) / 0.1, and 0 where a bone's axis is fixed (scale 0); clamped just inside the bounds.
@@ -45,13 +55,15 @@ Tensor raw_from_angles(const Tensor& angles, const AngleConstraints& constraints
 
 // PredictOptions::fit_angle_steps on one batch of frames: `steps` Adam steps of `lr` on raw angles
 // [N,20,3] from raw_start. The model's parameters are frozen meanwhile and restored after.
+// With camera_lr > 0 the camera corrections [N,6] (from 0) are fitted too, at that step.
 struct AngleFit {
   Tensor raw;             // the fitted raw angles
+  Tensor camera;          // the fitted camera corrections [N,6] (correct_camera); empty without
   double first_loss = 0;  // the weighted reconstruction loss at raw_start
   double last_loss = 0;   // and after the last step
 };
 AngleFit fit_bone_angles(PonymationModel& model, int64_t iter, const FrameBatch& frames, const Tensor& raw_start,
-                         int steps, double lr);
+                         int steps, double lr, double camera_lr = 0);
 
 // Every frame of root/split in order (single frames, no flip).
 std::vector<eval::FramePrediction> predict_split(PonymationModel& model, int64_t iter,

@@ -108,6 +108,10 @@ expect "eval --fit-angles negative" "$work/eval_out" "--fit-angles" -- eval --mo
   --out "$work/eval_out/metrics.json" --fit-angles -1
 expect "eval --fit-lr without --fit-angles" "$work/eval_out" "--fit-lr needs --fit-angles" -- eval --model "$work/none" \
   --data "$work/none" --out "$work/eval_out/metrics.json" --fit-lr 0.1
+expect "eval --fit-camera without --fit-angles" "$work/eval_out" "--fit-camera needs --fit-angles" -- eval \
+  --model "$work/none" --data "$work/none" --out "$work/eval_out/metrics.json" --fit-camera 0.01
+expect "eval --fit-camera negative" "$work/eval_out" "--fit-camera" -- eval --model "$work/none" --data "$work/none" \
+  --out "$work/eval_out/metrics.json" --fit-angles 5 --fit-camera -0.01
 expect "eval --fit-angles with --motion" "$work/eval_out" "do not combine" -- eval --model "$work/none" \
   --data "$work/none" --out "$work/eval_out/metrics.json" --fit-angles 5 --motion
 

@@ -2,12 +2,13 @@
 // smaller than its data (the cpu preset's 128 on 256 crops) gives no mask, so that the metrics
 // ray-cast its mesh at the ground truth's size; a model at the data's size keeps its rendered mask.
 // The articulation-headroom diagnostic (PredictOptions::fit_angle_steps) fits each frame's angles
-// and leaves the model as it was.
+// and leaves the model as it was; with fit_camera_lr, the camera's correction is fitted too.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 
+#include "autodiff/error.h"
 #include "core/config/run_config.h"
 #include "core/data/clip_loader.h"
 #include "core/data/dataset_scan.h"
@@ -125,5 +126,69 @@ TEST(PredictSplit, FittingAnglesLowersTheLossAndLeavesTheModelAsItWas) {
   ASSERT_EQ(plain.size(), fitted.size());
   ASSERT_FALSE(fitted[0].angles.empty());
   EXPECT_NE(plain[0].angles, fitted[0].angles);
+  fs::remove_all(root);
+}
+
+TEST(PredictSplit, CameraCorrectionRotatesInTheObjectFrameAndTranslates) {
+  Tape tape;
+  Tensor w(Shape{2, 4, 4});
+  for (int64_t n = 0; n < 2; ++n) {  // a rotation about z by n + 0.3, translation (n, 2, -10)
+    const double a = double(n) + 0.3;
+    real* m = w.data() + 16 * n;
+    m[0] = real(std::cos(a)), m[1] = real(-std::sin(a)), m[4] = real(std::sin(a)), m[5] = real(std::cos(a));
+    m[10] = 1, m[3] = real(n), m[7] = 2, m[11] = -10, m[15] = 1;
+  }
+  const Var w2c = tape.constant(w);
+  // Zero is the identity, bit for bit.
+  const Tensor same = train::correct_camera(w2c, tape.constant(Tensor(Shape{2, 6}))).value();
+  for (int64_t i = 0; i < w.numel(); ++i) EXPECT_EQ(same[i], w[i]) << i;
+  // A quarter turn about the object's y axis: R' = R Ry(pi/2), and Ry(pi/2) e_z = e_x, so R' e_z
+  // = R e_x; and t' = t + c_t.
+  Tensor c(Shape{2, 6});
+  for (int64_t n = 0; n < 2; ++n) c[6 * n + 1] = real(1.5707963267948966), c[6 * n + 3] = 1, c[6 * n + 4] = -2, c[6 * n + 5] = 3;
+  const Tensor out = train::correct_camera(w2c, tape.constant(c)).value();
+  for (int64_t n = 0; n < 2; ++n) {
+    const real* a = w.data() + 16 * n;
+    const real* b = out.data() + 16 * n;
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(b[i * 4 + 2], a[i * 4 + 0], 1e-6) << n << " row " << i;  // R' e_z = R e_x
+    EXPECT_NEAR(b[3], a[3] + 1, 1e-6);
+    EXPECT_NEAR(b[7], a[7] - 2, 1e-6);
+    EXPECT_NEAR(b[11], a[11] + 3, 1e-6);
+    for (int j = 0; j < 4; ++j) EXPECT_EQ(b[12 + j], a[12 + j]);
+  }
+  EXPECT_THROW(train::correct_camera(w2c, tape.constant(Tensor(Shape{2, 5}))), Error);
+}
+
+TEST(PredictSplit, FittingTheCameraTooLowersTheLossAndMovesTheView) {
+  const config::RunConfig cfg = config::preset_config("tiny");
+  const fs::path root = make_dataset("fitcam", cfg.render.image_size);
+  train::PonymationModel model(cfg, false);
+  const int64_t iter = cfg.schedule.articulation_iter;
+  const auto angles_only = train::predict_split(model, iter, root, "test", {.batch = 2, .fit_angle_steps = 5});
+  const auto with_camera =
+      train::predict_split(model, iter, root, "test", {.batch = 2, .fit_angle_steps = 5, .fit_camera_lr = 0.02});
+  ASSERT_EQ(angles_only.size(), with_camera.size());
+  double moved = 0;
+  for (size_t k = 0; k < with_camera.size(); ++k)
+    moved = std::max(moved, std::abs(with_camera[k].azimuth_deg - angles_only[k].azimuth_deg));
+  EXPECT_GT(moved, 0.1);  // five steps of 0.02 rad can turn the view by up to 5.7 degrees
+
+  data::ScanOptions so;
+  so.features_optional = true;
+  const data::DatasetIndex index = data::scan_dataset(root, "test", so);
+  data::LoaderOptions lo;
+  lo.frames = 2;
+  lo.image_size = cfg.render.image_size;
+  lo.shuffle = false;
+  lo.threads = 0;
+  const FrameBatch fb = train::stack_clips({data::load_clip(index, data::Sample{0, 0}, lo, false)});
+  const Tensor start(Shape{fb.frames(), 20, 3});
+  const train::AngleFit fit = train::fit_bone_angles(model, iter, fb, start, 15, 0.3, 0.02);
+  ASSERT_EQ(fit.camera.shape(), Shape({fb.frames(), 6}));
+  EXPECT_LT(fit.last_loss, fit.first_loss);
+  double step = 0;
+  for (int64_t i = 0; i < fit.camera.numel(); ++i) step = std::max(step, double(std::abs(fit.camera[i])));
+  EXPECT_GT(step, 0.05);
+  EXPECT_THROW(train::fit_bone_angles(model, iter, fb, start, 1, 0.3, -1), Error);
   fs::remove_all(root);
 }
