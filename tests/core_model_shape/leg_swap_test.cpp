@@ -10,10 +10,12 @@
 #include "autodiff/ops.h"
 #include "core/model/leg_swap.h"
 #include "core/model/losses.h"
+#include "tests/common/repeat_frames.h"
 #include "render/silhouette.h"
 #include "render/skinning.h"
 
 using namespace pony;
+using pony::test::repeat_frames;
 
 namespace {
 
@@ -80,14 +82,6 @@ SymmetricQuadruped symmetric_quadruped() {
     m.mirror.push_back(best);
   }
   return m;
-}
-
-Tensor repeat_frames(const Tensor& v, int64_t N) {
-  const int64_t n = v.numel();
-  Tensor out(Shape{N, v.shape()[0], 3});
-  for (int64_t k = 0; k < N; ++k)
-    for (int64_t i = 0; i < n; ++i) out[k * n + i] = v[i];
-  return out;
 }
 
 // Random leg angles (all three axes) and body angles about x only: the pose a mirror maps to the

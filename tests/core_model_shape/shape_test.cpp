@@ -15,8 +15,10 @@
 #include "autodiff/ops.h"
 #include "core/config/run_config.h"
 #include "core/model/shape_model.h"
+#include "tests/common/repeat_frames.h"
 
 using namespace pony;
+using pony::test::repeat_frames;
 
 namespace {
 
@@ -45,14 +47,6 @@ std::pair<Tensor, std::vector<int>> quadruped(int body = 300, int per_leg = 12) 
       part.push_back(q);
     }
   return {v, part};
-}
-
-Tensor repeat_frames(const Tensor& v, int64_t N) {
-  const int64_t n = v.numel();
-  Tensor out(Shape{N, v.shape()[0], 3});
-  for (int64_t k = 0; k < N; ++k)
-    for (int64_t i = 0; i < n; ++i) out[k * n + i] = v[i];
-  return out;
 }
 
 // Every undirected edge of the faces is used exactly twice, in opposite directions.

@@ -38,6 +38,19 @@ fs::path make_dataset(const std::string& name, int size) {
   return data;
 }
 
+// The test split's first two-frame window, in order, at the model's render size.
+FrameBatch first_test_window(const fs::path& root, const config::RunConfig& cfg) {
+  data::ScanOptions so;
+  so.features_optional = true;
+  const data::DatasetIndex index = data::scan_dataset(root, "test", so);
+  data::LoaderOptions lo;
+  lo.frames = 2;
+  lo.image_size = cfg.render.image_size;
+  lo.shuffle = false;
+  lo.threads = 0;
+  return train::stack_clips({data::load_clip(index, data::Sample{0, 0}, lo, false)});
+}
+
 }  // namespace
 
 TEST(PredictSplit, PredictionsAreAtTheDatasetResolution) {
@@ -91,15 +104,7 @@ TEST(PredictSplit, FittingAnglesLowersTheLossAndLeavesTheModelAsItWas) {
   model.params().freeze("sdf");  // a frozen prefix must stay frozen, the rest trainable
   const std::vector<real> before(model.params().values().begin(), model.params().values().end());
 
-  data::ScanOptions so;
-  so.features_optional = true;
-  const data::DatasetIndex index = data::scan_dataset(root, "test", so);
-  data::LoaderOptions lo;
-  lo.frames = 2;
-  lo.image_size = cfg.render.image_size;
-  lo.shuffle = false;
-  lo.threads = 0;
-  const FrameBatch fb = train::stack_clips({data::load_clip(index, data::Sample{0, 0}, lo, false)});
+  const FrameBatch fb = first_test_window(root, cfg);
   Rng rng(5);
   const Tensor start = Tensor::uniform(Shape{fb.frames(), 20, 3}, rng, -2, 2);
   const int64_t iter = cfg.schedule.articulation_iter;
@@ -173,15 +178,7 @@ TEST(PredictSplit, FittingTheCameraTooLowersTheLossAndMovesTheView) {
     moved = std::max(moved, std::abs(with_camera[k].azimuth_deg - angles_only[k].azimuth_deg));
   EXPECT_GT(moved, 0.1);  // five steps of 0.02 rad can turn the view by up to 5.7 degrees
 
-  data::ScanOptions so;
-  so.features_optional = true;
-  const data::DatasetIndex index = data::scan_dataset(root, "test", so);
-  data::LoaderOptions lo;
-  lo.frames = 2;
-  lo.image_size = cfg.render.image_size;
-  lo.shuffle = false;
-  lo.threads = 0;
-  const FrameBatch fb = train::stack_clips({data::load_clip(index, data::Sample{0, 0}, lo, false)});
+  const FrameBatch fb = first_test_window(root, cfg);
   const Tensor start(Shape{fb.frames(), 20, 3});
   const train::AngleFit fit = train::fit_bone_angles(model, iter, fb, start, 15, 0.3, 0.02);
   ASSERT_EQ(fit.camera.shape(), Shape({fb.frames(), 6}));
