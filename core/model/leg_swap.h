@@ -14,7 +14,9 @@
 // about a bone's `right` axis and negates the other two). Pairs: the front legs are quadrants 0
 // and 3, the hind legs 1 and 2 (render/skeleton.h); body bones are never touched.
 // The choice is made without gradient, on the soft silhouettes (mask L2 over the valid pixels,
-// the "mask" term of the losses); a tie keeps the network's own assignment.
+// the "mask" term of the losses); a tie keeps the network's own assignment. Only the network's
+// angles are swapped: stage 2's teacher angles (stage2_model.h) and angles supplied through
+// shape_forward's `articulate` are used as they are.
 // Shapes: angles [N,20,3]; choice [N,2] of {0,1} (front swapped, hind swapped).
 #pragma once
 #include <span>
